@@ -170,7 +170,9 @@ def _golden(a, b, iters, kind, wx, wy, ex, ey, z0, ez, r, pr, ph, n):  # type: i
 def _ball_first(ta, thr, wx, wy, ex, ey, az, ez, r, e3, l2, inv_l2, kcyl):  # type: ignore[no-untyped-def]
     """First t ≥ ta where the ball's surface over the cell is below thr (the cell is known to be cut)."""
     r2 = r * r
-    if _f(ta, BALL, wx, wy, ex, ey, az, ez, r, np.zeros(1), np.zeros(1), 1) < thr:
+    qx, qy = wx - ta * ex, wy - ta * ey
+    q2 = qx * qx + qy * qy
+    if q2 <= r2 and az + ta * ez + r - math.sqrt(r2 - q2) < thr:
         return ta
     # where the segment's minimum over the cell is (the cut happens by then)
     a_ = wx * ex + wy * ey

@@ -22,6 +22,7 @@ from vmcheck.checks.target import load_target
 from vmcheck.errors import UsageError
 from vmcheck.nc.program import run_program
 from vmcheck.pipeline.outputs import refuse_inputs_as_output
+from vmcheck.pipeline.visuals import Visuals
 from vmcheck.recording import read_recording
 from vmcheck.removal.base import ToolPath
 from vmcheck.removal.heightfield import HeightfieldRemover
@@ -102,9 +103,15 @@ def verify(
     report_json: Path | None = None,
     junit: Path | None = None,
     ipo_s: float = 0.004,
+    rerun: Path | None = None,
+    report_dir: Path | None = None,
 ) -> VerifyResult:
-    """Verify a recording (`.mcap`) or an NC program against its setup and, when given, the target part."""
-    refuse_inputs_as_output([report_json, junit], [input_path, setup, target])
+    """Verify a recording (`.mcap`) or an NC program against its setup and, when given, the target part.
+
+    `rerun` writes the run's Rerun recording (.rrd), `report_dir` the report directory (report.json,
+    junit.xml, summary.md and the PNG pictures): see `vmcheck.pipeline.visuals`.
+    """
+    refuse_inputs_as_output([report_json, junit, rerun, report_dir], [input_path, setup, target])
     timings: dict[str, float] = {}
     t = time.perf_counter()
     inp = _load(input_path, setup, ipo_s)
@@ -123,6 +130,7 @@ def verify(
     path = toolpath_from_stream(stream, s)
     timings["toolpath_s"] = time.perf_counter() - t
     deviation = None
+    visuals = Visuals()
     checks = ["overtravel"]
     if s.stock is None:
         warnings.append("the setup has no [stock]: only the machine limits were checked")
@@ -131,7 +139,7 @@ def verify(
     else:
         t = time.perf_counter()
         hf = HeightfieldRemover(s.stock, resolution_mm=resolution)
-        cut = hf.cut(path)
+        cut = visuals.cut(hf, path, snapshots=rerun is not None)
         timings["remove_s"] = time.perf_counter() - t
         findings += stock_findings(
             path, cut, contact_tolerance_mm=thresholds.contact_tolerance_mm, block_text=block
@@ -140,6 +148,7 @@ def verify(
         if target is not None:
             t = time.perf_counter()
             mesh, target_warnings = load_target(target)
+            visuals.target = mesh
             warnings += target_warnings
             deviation = compare(
                 hf.stock_grid(),
@@ -151,6 +160,10 @@ def verify(
             findings += [_timed(f, path) for f in deviation.findings]
             checks += ["gouge", "leftover"]
             timings["deviation_s"] = time.perf_counter() - t
+    if rerun is not None:
+        t = time.perf_counter()
+        visuals.write_rerun(rerun, stream, s, path, findings, deviation, gouge_tol, leftover_tol)
+        timings["timeline_s"] = time.perf_counter() - t
     result = VerifyResult.build(
         input=str(input_path),
         remover=remover,
@@ -170,4 +183,6 @@ def verify(
         write_json(result, report_json)
     if junit is not None:
         write_junit(result, junit)
+    if report_dir is not None:
+        visuals.write_report_dir(report_dir, result, stream, deviation, gouge_tol, leftover_tol)
     return result

@@ -1,0 +1,128 @@
+"""What `verify --rerun` and `--report-dir` add to a run: stock snapshots while cutting, the Rerun
+recording, and the report directory (report.json, junit.xml, summary.md, PNG pictures).
+
+`verify` holds one `Visuals` per run and calls it at three points (the cut, after the deviation, after
+the result), so the verification itself stays as it is; rerun and matplotlib are imported only when
+asked for, keeping a plain `verify` free of their import time (`vmcheck.viz.stock` needs neither).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import trimesh
+
+from vmcheck.checks.deviation import DeviationResult
+from vmcheck.errors import UsageError
+from vmcheck.removal.base import CutReport, StockGrid, ToolPath
+from vmcheck.removal.heightfield import HeightfieldRemover
+from vmcheck.report.json_report import write_json
+from vmcheck.report.junit import write_junit
+from vmcheck.report.markdown import write_markdown
+from vmcheck.report.model import VerifyResult
+from vmcheck.setup import Setup
+from vmcheck.types import AxisStream, Finding
+from vmcheck.viz.stock import StockSnapshot, cut_with_snapshots
+
+__all__ = ["REPORT_FILES", "Visuals"]
+
+REPORT_FILES = {
+    "json": "report.json",
+    "junit": "junit.xml",
+    "summary": "summary.md",
+    "deviation": "deviation.png",
+    "motion": "motion.png",
+}
+"""The files of a report directory (deviation.png only when a target was compared)."""
+
+
+@dataclass
+class Visuals:
+    """Collects what the pictures need while `verify` runs, and writes them."""
+
+    target: trimesh.Trimesh | None = None
+    snapshots: list[StockSnapshot] = field(default_factory=list)
+    remover: HeightfieldRemover | None = None
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    def cut(self, remover: HeightfieldRemover, path: ToolPath, *, snapshots: bool) -> CutReport:
+        """`remover.cut(path)`, in slices with stock snapshots between them when `snapshots`."""
+        self.remover = remover
+        if not snapshots:
+            return remover.cut(path)
+        report, snaps = cut_with_snapshots(remover, path)
+        self.snapshots = list(snaps)
+        return report
+
+    def final_grid(self) -> StockGrid | None:
+        return self.remover.stock_grid(copy=False) if self.remover is not None else None
+
+    def write_rerun(
+        self,
+        out: Path,
+        stream: AxisStream,
+        setup: Setup,
+        path: ToolPath,
+        findings: list[Finding],
+        deviation: DeviationResult | None,
+        gouge_tol_mm: float,
+        leftover_tol_mm: float,
+    ) -> None:
+        """The run as a Rerun recording at `out` (see `vmcheck.viz.writer.write_timeline`)."""
+        from vmcheck.viz.writer import write_timeline
+
+        if out.suffix.lower() != ".rrd":
+            raise UsageError(f"--rerun {out}: a Rerun recording is written as a .rrd file")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        write_timeline(
+            out,
+            stream=stream,
+            setup=setup,
+            path=path,
+            findings=findings,
+            snapshots=self.snapshots,
+            final_grid=self.final_grid(),
+            deviation=deviation.diff if deviation is not None else None,
+            target=self.target,
+            gouge_tol_mm=gouge_tol_mm,
+            leftover_tol_mm=leftover_tol_mm,
+        )
+
+    def write_report_dir(
+        self,
+        folder: Path,
+        result: VerifyResult,
+        stream: AxisStream,
+        deviation: DeviationResult | None,
+        gouge_tol_mm: float,
+        leftover_tol_mm: float,
+    ) -> list[Path]:
+        """report.json, junit.xml, the pictures and summary.md (which shows them) in `folder`."""
+        from vmcheck.viz.pictures import deviation_map, motion_plot
+
+        if folder.exists() and not folder.is_dir():
+            raise UsageError(f"--report-dir {folder}: exists and is not a folder")
+        folder.mkdir(parents=True, exist_ok=True)
+        t = time.perf_counter()
+        written = [folder / REPORT_FILES["json"], folder / REPORT_FILES["junit"]]
+        write_json(result, written[0])
+        write_junit(result, written[1])
+        pictures: dict[str, str] = {}
+        grid = self.final_grid()
+        if deviation is not None and grid is not None:
+            deviation_map(
+                folder / REPORT_FILES["deviation"], grid, deviation.diff, result.findings,
+                gouge_tol_mm=gouge_tol_mm, leftover_tol_mm=leftover_tol_mm, title=Path(result.input).name,
+            )
+            pictures["deviation"] = REPORT_FILES["deviation"]
+        motion_plot(folder / REPORT_FILES["motion"], stream, result.findings, title=Path(result.input).name)
+        pictures["motion"] = REPORT_FILES["motion"]
+        written += [folder / p for p in pictures.values()]
+        summary = folder / REPORT_FILES["summary"]
+        write_markdown(result, summary, pictures=pictures, gouge_tol_mm=gouge_tol_mm,
+                       leftover_tol_mm=leftover_tol_mm)
+        written.append(summary)
+        self.seconds["report_dir_s"] = time.perf_counter() - t
+        return written

@@ -1,0 +1,255 @@
+"""What moves: the machine's joints, the tool in the spindle, the tool path, and the plotted channels.
+
+All of it goes in with `send_columns`, one call per entity, never a Python loop over samples. Joint
+transforms, the tool tip and the plots are decimated to `DISPLAY_HZ` (a viewer shows no more, and a 20-min
+program at 250 Hz would otherwise be 300,000 rows per entity); every tool change sample is kept so the tool
+swaps on its exact frame. The tool path keeps its full resolution: it is drawn from the `ToolPath`
+segments (arcs tessellated at `ARC_STEP_DEG`), one strip per run of one motion mode, cut into pieces of at
+most `PIECE_S` machine seconds logged at their start time, so the path grows behind the tool as the time
+cursor moves (the blueprint shows the path entities with an accumulating time range).
+
+Timelines: ``machine_time`` (duration from the stream's first sample) and ``line`` (the program line of
+the sample: a sequence, so scrubbing it steps through the program).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+import rerun as rr
+
+from vmcheck.machine import JointKind, rotation_matrices
+from vmcheck.removal.base import ToolPath
+from vmcheck.setup import Setup
+from vmcheck.types import NO_TOOL, AxisStream, MotionMode
+from vmcheck.viz.colours import MOTION_RGB
+from vmcheck.viz.scene import SceneTree, tool_mesh
+
+__all__ = [
+    "ARC_STEP_DEG",
+    "DISPLAY_HZ",
+    "PATH_ENTITIES",
+    "PIECE_S",
+    "display_samples",
+    "log_joints",
+    "log_path",
+    "log_plots",
+    "log_tools",
+    "path_strips",
+    "stream_seconds",
+    "time_columns",
+]
+
+F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
+
+DISPLAY_HZ = 30.0
+ARC_STEP_DEG = 5.0
+PIECE_S = 1.0
+PATH_ENTITIES: dict[MotionMode, str] = {
+    MotionMode.RAPID: "rapid",
+    MotionMode.FEED: "feed",
+    MotionMode.ARC: "arc",
+    MotionMode.OTHER: "other",
+    MotionMode.NONE: "other",
+}
+_PATH_RADIUS_UI = {"rapid": -0.75, "feed": -1.5, "arc": -1.5, "other": -0.75}  # negative: UI points
+
+
+def stream_seconds(stream: AxisStream) -> F64:
+    """(N,) sample times, s from the first sample (the ``machine_time`` timeline)."""
+    return (stream.t_ns - stream.t_ns[0]).astype(np.float64) / 1e9 if len(stream) else np.zeros(0)
+
+
+def display_samples(stream: AxisStream, hz: float = DISPLAY_HZ) -> I64:
+    """Indices of the samples to show: the first at or after each 1/hz tick, every tool change, the last."""
+    n = len(stream)
+    if n == 0:
+        return np.zeros(0, np.int64)
+    t = stream_seconds(stream)
+    ticks = np.arange(0.0, t[-1], 1.0 / hz)
+    idx = np.searchsorted(t, ticks)
+    changes = np.flatnonzero(stream.tool[1:] != stream.tool[:-1]) + 1
+    return np.unique(np.concatenate([idx, changes, [0, n - 1]])).astype(np.int64)
+
+
+def time_columns(t_s: F64, line: npt.ArrayLike) -> list[rr.TimeColumn]:
+    """The two index columns every temporal entity is logged on."""
+    return [
+        rr.TimeColumn("machine_time", duration=np.asarray(t_s, np.float64)),
+        rr.TimeColumn("line", sequence=np.asarray(line, np.int64)),
+    ]
+
+
+def log_joints(rec: rr.RecordingStream, setup: Setup, stream: AxisStream, idx: I64, tree: SceneTree) -> int:
+    """Each jointed body's pose in its parent frame at the samples `idx`; returns the rows logged."""
+    machine = setup.machine
+    q = np.zeros((idx.shape[0], len(machine.axes)))
+    for a, name in enumerate(machine.axes):
+        if name in stream.axes:  # a recording without some axis leaves it at 0
+            q[:, a] = stream.positions[idx, stream.axes.index(name)]
+    t = stream_seconds(stream)[idx]
+    cols = time_columns(t, stream.line[idx])
+    rows = 0
+    for b in machine.bodies:
+        j = b.joint
+        if j is None:
+            continue
+        v = q[:, machine.axes.index(j.axis)]
+        r0, t0 = b.origin[:3, :3], b.origin[:3, 3]
+        if j.kind is JointKind.LINEAR:
+            trans = t0 + np.outer(v, r0 @ j.direction)
+            mats = np.broadcast_to(r0, (v.shape[0], 3, 3))
+        else:
+            # origin · rotation about the pivot: the composition of vmcheck.machine.kinematics
+            rot = rotation_matrices(j.direction, v)
+            trans = t0 + (j.pivot_mm - rot @ j.pivot_mm) @ r0.T
+            mats = np.matmul(r0, rot)
+        rec.send_columns(
+            tree.bodies[b.name],
+            indexes=cols,
+            columns=rr.Transform3D.columns(translation=trans, mat3x3=mats.reshape(-1, 9)),
+        )
+        rows += v.shape[0]
+    return rows
+
+
+def log_tools(
+    rec: rr.RecordingStream, setup: Setup, stream: AxisStream, path: ToolPath, idx: I64, tree: SceneTree
+) -> int:
+    """The tool in the spindle: its mesh and frame at every tool change, and the tip in the WCS over time.
+
+    Returns the number of tool changes logged (the first tool counts as one).
+    """
+    n = len(stream)
+    if n == 0:
+        return 0
+    t = stream_seconds(stream)
+    change = np.concatenate([[0], np.flatnonzero(stream.tool[1:] != stream.tool[:-1]) + 1])
+    logged = 0
+    gauge = np.full(len(stream.tool_ids) + 1, np.nan)
+    for k in change:
+        ti = int(stream.tool[k])
+        rec.set_time("machine_time", duration=float(t[k]))
+        rec.set_time("line", sequence=int(stream.line[k]))
+        shape = path.tools[ti] if 0 <= ti < len(path.tools) else None
+        tool = setup.tools.get(stream.tool_ids[ti]) if ti != NO_TOOL and ti < len(stream.tool_ids) else None
+        if shape is None or tool is None:
+            rec.log(f"{tree.tool}/mesh", rr.Clear(recursive=False))
+            continue
+        gauge[ti] = tool.gauge_length_mm
+        rec.log(tree.tool, rr.Transform3D(translation=[0.0, 0.0, -tool.gauge_length_mm]))
+        rec.log(f"{tree.tool}/mesh", tool_mesh(shape))
+        logged += 1
+    rec.reset_time()
+    # the tool tip in the WCS, for the part view (which shows the workpiece frame only)
+    tip_rows = idx[(stream.tool[idx] >= 0)]
+    g = gauge[stream.tool[tip_rows]]
+    ok = np.isfinite(g)
+    tip_rows, g = tip_rows[ok], g[ok]
+    if tip_rows.shape[0] and {"X", "Y", "Z"} <= set(stream.axes):
+        base = stream.positions[tip_rows][:, [stream.axes.index(a) for a in ("X", "Y", "Z")]]
+        tip = base - setup.work_offset_mcs("G54")
+        tip[:, 2] -= g
+        rec.send_columns(
+            f"{tree.wcs}/tool_tip",
+            indexes=time_columns(t[tip_rows], stream.line[tip_rows]),
+            columns=rr.Points3D.columns(positions=tip, radii=np.full(tip.shape[0], -4.0, np.float32)),
+        )
+    return logged
+
+
+def log_plots(rec: rr.RecordingStream, stream: AxisStream, idx: I64) -> int:
+    """Axis positions, commanded feed and spindle speed at the display samples; returns the series count."""
+    cols = time_columns(stream_seconds(stream)[idx], stream.line[idx])
+    series = 0
+    for a, name in enumerate(stream.axes):
+        unit = "°" if name in ("A", "B", "C") else "mm"
+        rec.log(f"plots/axes/{name}", rr.SeriesLines(names=f"{name} ({unit})"), static=True)
+        rec.send_columns(f"plots/axes/{name}", indexes=cols, columns=rr.Scalars.columns(scalars=stream.positions[idx, a]))
+        series += 1
+    for entity, label, values in (
+        ("plots/feed", "feed (mm/min)", stream.feed_mm_min[idx]),
+        ("plots/spindle", "spindle (rpm)", stream.spindle_rpm[idx]),
+    ):
+        rec.log(entity, rr.SeriesLines(names=label), static=True)
+        rec.send_columns(entity, indexes=cols, columns=rr.Scalars.columns(scalars=values))
+        series += 1
+    return series
+
+
+def _arc_points(path: ToolPath, k: I64, counts: I64) -> F64:
+    """Interior points of arc segments `k`, `counts[k] − 1` each, in segment order: (sum, 3)."""
+    rep = np.repeat(np.arange(k.shape[0]), counts - 1)
+    frac = (np.arange(rep.shape[0]) - np.repeat(np.cumsum(counts - 1) - (counts - 1), counts - 1) + 1) / np.repeat(
+        counts, counts - 1
+    )
+    c, n, s, e = path.arc_centre[k][rep], path.arc_normal[k][rep], path.start[k][rep], path.end[k][rep]
+    theta = path.arc_sweep[k][rep] * frac
+    v = s - c
+    h0 = (v * n).sum(1)
+    h1 = ((e - c) * n).sum(1)
+    perp = v - h0[:, None] * n
+    ct, st = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    rot = perp * ct + np.cross(n, perp) * st
+    return c + rot + (h0 + (h1 - h0) * frac)[:, None] * n
+
+
+def path_strips(path: ToolPath, piece_s: float = PIECE_S) -> dict[str, tuple[list[F64], F64, I64]]:
+    """The drawable path by mode entity name: strips ((P, 3) each), their start times and lines.
+
+    A strip is a run of touching segments of one motion mode, split where `piece_s` machine seconds have
+    passed; segments without a tool tip (NaN) are left out.
+    """
+    ok = np.all(np.isfinite(path.start), axis=1) & np.all(np.isfinite(path.end), axis=1)
+    k = np.flatnonzero(ok)
+    out: dict[str, tuple[list[F64], F64, I64]] = {}
+    if k.shape[0] == 0:
+        return out
+    mode = np.array([PATH_ENTITIES[MotionMode(int(m))] for m in range(5)])[np.minimum(path.motion[k], 4)]
+    is_arc = np.isfinite(path.arc_centre[k, 0]) & (path.arc_sweep[k] != 0.0)
+    counts = np.where(is_arc, np.clip(np.ceil(np.abs(np.degrees(path.arc_sweep[k])) / ARC_STEP_DEG), 1, 72), 1)
+    counts = counts.astype(np.int64)
+    t0 = path.t0_s[k]
+    piece = np.floor(t0 / piece_s).astype(np.int64)
+    gap = np.linalg.norm(path.start[k][1:] - path.end[k][:-1], axis=1) > 1e-6
+    new = np.concatenate([[True], gap | (mode[1:] != mode[:-1]) | (piece[1:] != piece[:-1])])
+    # points: the start of a new strip, the arc interior, the end; a continuing segment reuses the last end
+    n_pts = new.astype(np.int64) + counts
+    first = np.cumsum(n_pts) - n_pts
+    pts = np.empty((int(n_pts.sum()), 3))
+    pts[first[new]] = path.start[k][new]
+    pts[first + n_pts - 1] = path.end[k]
+    arcs = np.flatnonzero(counts > 1)
+    if arcs.shape[0]:
+        interior = _arc_points(path, k[arcs], counts[arcs])
+        off = first[arcs] + new[arcs]
+        pos = np.repeat(off, counts[arcs] - 1) + (
+            np.arange(interior.shape[0]) - np.repeat(np.cumsum(counts[arcs] - 1) - (counts[arcs] - 1), counts[arcs] - 1)
+        )
+        pts[pos] = interior
+    starts = np.flatnonzero(new)
+    bounds = np.append(first[starts], pts.shape[0])
+    strip_mode = mode[starts]
+    for name in dict.fromkeys(strip_mode):
+        sel = np.flatnonzero(strip_mode == name)
+        strips = [pts[bounds[s] : bounds[s + 1]].astype(np.float32) for s in sel]
+        out[str(name)] = (strips, t0[starts[sel]], path.line[k][starts[sel]].astype(np.int64))
+    return out
+
+
+def log_path(rec: rr.RecordingStream, path: ToolPath, tree: SceneTree) -> dict[str, int]:
+    """The tool path under ``wcs/path/<mode>``; returns strips logged per mode."""
+    counts: dict[str, int] = {}
+    for name, (strips, t0, line) in path_strips(path).items():
+        mode = next(m for m, v in PATH_ENTITIES.items() if v == name)
+        rgb = MOTION_RGB[mode]
+        entity = f"{tree.wcs}/path/{name}"
+        rec.log(entity, rr.LineStrips3D.from_fields(colors=[rgb], radii=[_PATH_RADIUS_UI[name]]), static=True)
+        rec.send_columns(
+            entity,
+            indexes=time_columns(t0, line),
+            columns=rr.LineStrips3D.columns(strips=strips).partition(np.ones(len(strips), np.int64)),
+        )
+        counts[name] = len(strips)
+    return counts

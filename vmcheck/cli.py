@@ -116,6 +116,13 @@ def verify_command(
     ipo_ms: Annotated[
         float, typer.Option("--ipo-ms", help="Interpolation cycle for programs, ms.", min=0.1, max=100.0)
     ] = 4.0,
+    rerun: Annotated[
+        Path | None, typer.Option("--rerun", help="Write a Rerun recording of the run here (.rrd).")
+    ] = None,
+    report_dir: Annotated[
+        Path | None,
+        typer.Option("--report-dir", help="Write report.json, junit.xml, summary.md and PNG pictures here."),
+    ] = None,
 ) -> int:
     """Verify a recording or a program: collisions with the stock, over-travel, deviation from the target."""
     from vmcheck.pipeline.verify import verify
@@ -132,9 +139,28 @@ def verify_command(
             report_json=report,
             junit=junit,
             ipo_s=ipo_ms / 1000.0,
+            rerun=rerun,
+            report_dir=report_dir,
         )
     print_summary(result, Console())
     return result.exit_code
+
+
+@app.command()
+def view(
+    recording: Annotated[Path, typer.Argument(help="A Rerun recording (.rrd) or a recording (.mcap).")],
+    out: Annotated[
+        Path | None, typer.Option("-o", "--out", help="Where to write the .rrd made from a .mcap.")
+    ] = None,
+) -> None:
+    """Open a recording in the Rerun viewer, or say how to open it elsewhere (no display here)."""
+    from vmcheck.pipeline.view import view as view_recording
+
+    with _progress("preparing the recording"):
+        rrd, outcome = view_recording(recording, out=out)
+    if rrd != recording:
+        print(f"wrote {rrd}")
+    print(outcome.message)
 
 
 @app.command()

@@ -113,16 +113,22 @@ class Visuals:
         grid = self.final_grid()
         if deviation is not None and grid is not None:
             deviation_map(
-                folder / REPORT_FILES["deviation"], grid, deviation.diff, result.findings,
-                gouge_tol_mm=gouge_tol_mm, leftover_tol_mm=leftover_tol_mm, title=Path(result.input).name,
+                folder / REPORT_FILES["deviation"],
+                grid,
+                deviation.diff,
+                result.findings,
+                gouge_tol_mm=gouge_tol_mm,
+                leftover_tol_mm=leftover_tol_mm,
+                title=Path(result.input).name,
             )
             pictures["deviation"] = REPORT_FILES["deviation"]
         motion_plot(folder / REPORT_FILES["motion"], stream, result.findings, title=Path(result.input).name)
         pictures["motion"] = REPORT_FILES["motion"]
         written += [folder / p for p in pictures.values()]
         summary = folder / REPORT_FILES["summary"]
-        write_markdown(result, summary, pictures=pictures, gouge_tol_mm=gouge_tol_mm,
-                       leftover_tol_mm=leftover_tol_mm)
+        write_markdown(
+            result, summary, pictures=pictures, gouge_tol_mm=gouge_tol_mm, leftover_tol_mm=leftover_tol_mm
+        )
         written.append(summary)
         self.seconds["report_dir_s"] = time.perf_counter() - t
         return written

@@ -49,8 +49,11 @@ def markdown_summary(
     verdict = "PASS" if result.verdict == "pass" else "FAIL"
     out = [f"# vmcheck verify: {verdict}", ""]
     rows = [
-        ("verdict", f"**{verdict}** ({errors} error{'s' if errors != 1 else ''}, "
-                    f"{len(result.findings) - errors} other, exit code {result.exit_code})"),
+        (
+            "verdict",
+            f"**{verdict}** ({errors} error{'s' if errors != 1 else ''}, "
+            f"{len(result.findings) - errors} other, exit code {result.exit_code})",
+        ),
         ("input", f"`{_cell(result.input)}`"),
     ]
     if result.target is not None:
@@ -58,8 +61,15 @@ def markdown_summary(
     rows.append(("remover", f"{result.remover} at {result.resolution_mm:g} mm"))
     if result.work_offsets:
         placed = " (placed automatically)" if result.placed_automatically else ""
-        rows.append(("work offsets", ", ".join(
-            f"{k} [{', '.join(f'{v:.3f}' for v in xyz)}]" for k, xyz in result.work_offsets.items()) + placed))
+        rows.append(
+            (
+                "work offsets",
+                ", ".join(
+                    f"{k} [{', '.join(f'{v:.3f}' for v in xyz)}]" for k, xyz in result.work_offsets.items()
+                )
+                + placed,
+            )
+        )
     counts = {k: len(v) for k, v in result.by_kind().items()}
     rows.append(("checks", ", ".join(f"{k} {n}" if n else f"{k} ok" for k, n in counts.items()) or "–"))
     rows.append(("machining time", f"{result.machining_time_s:.1f} s ({result.samples} samples)"))
@@ -79,8 +89,8 @@ def markdown_summary(
             depth = "–" if f.depth_mm is None else f"{f.depth_mm:.3f}"
             block = f"`{_cell(f.block)}`" if f.block else ""
             out.append(
-                f"| {i} | {f.kind.value} | {f.severity.value} | {_where(f)} | {f.time_s:.3f} | {_position(f)} "
-                f"| {depth} | {block} | {_cell(f.message)} |"
+                f"| {i} | {f.kind.value} | {f.severity.value} | {_where(f)} | {f.time_s:.3f} "
+                f"| {_position(f)} | {depth} | {block} | {_cell(f.message)} |"
             )
         if len(ordered) > MAX_ROWS:
             out.append(f"\n… and {len(ordered) - MAX_ROWS} more (all are in report.json)")
@@ -95,10 +105,13 @@ def markdown_summary(
         if gouge_tol_mm is not None and leftover_tol_mm is not None:
             tol = f" (tolerances: gouge {gouge_tol_mm:g} mm, leftover {leftover_tol_mm:g} mm)"
         out += [
-            f"Cut part against the target{tol}:", "",
-            "| | max (mm) | volume beyond tolerance (mm³) |", "|---|---:|---:|",
+            f"Cut part against the target{tol}:",
+            "",
+            "| | max (mm) | volume beyond tolerance (mm³) |",
+            "|---|---:|---:|",
             f"| gouge (too deep) | {dev.max_gouge_mm:.3f} | {dev.gouge_volume_mm3:.1f} |",
-            f"| leftover (material left) | {dev.max_leftover_mm:.3f} | {dev.leftover_volume_mm3:.1f} |", "",
+            f"| leftover (material left) | {dev.max_leftover_mm:.3f} | {dev.leftover_volume_mm3:.1f} |",
+            "",
         ]
     for key, name in (pictures or {}).items():
         out += [f"## {_PICTURE_TITLES.get(key, key)}", "", f"![{_PICTURE_TITLES.get(key, key)}]({name})", ""]
@@ -116,5 +129,7 @@ def write_markdown(
     leftover_tol_mm: float | None = None,
 ) -> None:
     """Write `markdown_summary` to `path` (UTF-8)."""
-    text = markdown_summary(result, pictures=pictures, gouge_tol_mm=gouge_tol_mm, leftover_tol_mm=leftover_tol_mm)
+    text = markdown_summary(
+        result, pictures=pictures, gouge_tol_mm=gouge_tol_mm, leftover_tol_mm=leftover_tol_mm
+    )
     Path(path).write_text(text, encoding="utf-8")

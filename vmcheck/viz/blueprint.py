@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+import rerun as rr
 import rerun.blueprint as rrb
 
 from vmcheck.viz.findings import FINDINGS_LOG
@@ -21,12 +22,14 @@ F64 = npt.NDArray[np.float64]
 
 
 def _up_to_cursor() -> rrb.VisibleTimeRanges:
-    return rrb.VisibleTimeRanges([
-        rrb.VisibleTimeRange(
-            timeline, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
-        )
-        for timeline in ("machine_time", "line")
-    ])
+    return rrb.VisibleTimeRanges(
+        [
+            rrb.VisibleTimeRange(
+                timeline, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
+            )
+            for timeline in ("machine_time", "line")
+        ]
+    )
 
 
 def timeline_blueprint(wcs: str, accumulate: list[str], part_bounds_mm: F64 | None) -> rrb.Blueprint:
@@ -35,7 +38,9 @@ def timeline_blueprint(wcs: str, accumulate: list[str], part_bounds_mm: F64 | No
     `part_bounds_mm` (2, 3) in the WCS, when known, aims the part view's eye at the part from the front
     left, above.
     """
-    overrides = {e: _up_to_cursor() for e in accumulate}
+    overrides: dict[str | rr.datatypes.EntityPath, rrb.VisibleTimeRanges] = {}
+    for e in accumulate:
+        overrides[e] = _up_to_cursor()
     eye = None
     if part_bounds_mm is not None:
         lo, hi = np.asarray(part_bounds_mm[0], np.float64), np.asarray(part_bounds_mm[1], np.float64)

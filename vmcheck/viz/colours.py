@@ -64,7 +64,9 @@ def deviation_band_edges(gouge_tol_mm: float, leftover_tol_mm: float) -> F64:
     return np.array([-m * g for m in BAND_MULTIPLES] + [m * lt for m in reversed(BAND_MULTIPLES)])
 
 
-def deviation_bands(diff_mm: npt.ArrayLike, gouge_tol_mm: float, leftover_tol_mm: float) -> npt.NDArray[np.int8]:
+def deviation_bands(
+    diff_mm: npt.ArrayLike, gouge_tol_mm: float, leftover_tol_mm: float
+) -> npt.NDArray[np.int8]:
     """Band index 0 … 6 of each signed deviation (3 is within tolerance), −1 where NaN."""
     d = np.asarray(diff_mm, dtype=np.float64)
     edges = deviation_band_edges(gouge_tol_mm, leftover_tol_mm)
@@ -83,7 +85,9 @@ def deviation_rgb(diff_mm: npt.ArrayLike, gouge_tol_mm: float, leftover_tol_mm: 
     return table[np.where(band < 0, len(DEVIATION_RGB), band)]
 
 
-def hillshade(z: npt.ArrayLike, cell_mm: float, *, light: tuple[float, float, float] = (-0.4, -0.6, 0.7)) -> F64:
+def hillshade(
+    z: npt.ArrayLike, cell_mm: float, *, light: tuple[float, float, float] = (-0.4, -0.6, 0.7)
+) -> F64:
     """(ny, nx) brightness 0.45 … 1 of a heightfield lit from the front left, NaN-safe.
 
     Baked into vertex colours, so the relief of a cut reads without the viewer's lighting (a mesh logged

@@ -51,11 +51,13 @@ def _tip_at(path: ToolPath, t: F64) -> F64:
 
 def marker_positions(findings: Sequence[Finding], path: ToolPath) -> F64:
     """(F, 3) where to mark each finding (WCS, mm): its position, else the tool tip at its time."""
-    pos = np.array([f.position if f.position is not None else (np.nan,) * 3 for f in findings], dtype=np.float64)
+    pos = np.array(
+        [f.position if f.position is not None else (np.nan,) * 3 for f in findings], dtype=np.float64
+    )
     pos = pos.reshape(-1, 3)
     missing = np.flatnonzero(~np.all(np.isfinite(pos), axis=1))
     if missing.shape[0]:
-        pos[missing] = _tip_at(path, np.array([findings[i].time_s for i in missing], dtype=np.float64))
+        pos[missing] = _tip_at(path, np.array([findings[int(i)].time_s for i in missing], dtype=np.float64))
     return pos
 
 

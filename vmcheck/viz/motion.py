@@ -41,6 +41,7 @@ __all__ = [
 ]
 
 F64 = npt.NDArray[np.float64]
+F32 = npt.NDArray[np.float32]
 I64 = npt.NDArray[np.int64]
 
 DISPLAY_HZ = 30.0
@@ -166,7 +167,9 @@ def log_plots(rec: rr.RecordingStream, stream: AxisStream, idx: I64) -> int:
     for a, name in enumerate(stream.axes):
         unit = "°" if name in ("A", "B", "C") else "mm"
         rec.log(f"plots/axes/{name}", rr.SeriesLines(names=f"{name} ({unit})"), static=True)
-        rec.send_columns(f"plots/axes/{name}", indexes=cols, columns=rr.Scalars.columns(scalars=stream.positions[idx, a]))
+        rec.send_columns(
+            f"plots/axes/{name}", indexes=cols, columns=rr.Scalars.columns(scalars=stream.positions[idx, a])
+        )
         series += 1
     for entity, label, values in (
         ("plots/feed", "feed (mm/min)", stream.feed_mm_min[idx]),
@@ -181,9 +184,9 @@ def log_plots(rec: rr.RecordingStream, stream: AxisStream, idx: I64) -> int:
 def _arc_points(path: ToolPath, k: I64, counts: I64) -> F64:
     """Interior points of arc segments `k`, `counts[k] − 1` each, in segment order: (sum, 3)."""
     rep = np.repeat(np.arange(k.shape[0]), counts - 1)
-    frac = (np.arange(rep.shape[0]) - np.repeat(np.cumsum(counts - 1) - (counts - 1), counts - 1) + 1) / np.repeat(
-        counts, counts - 1
-    )
+    frac = (
+        np.arange(rep.shape[0]) - np.repeat(np.cumsum(counts - 1) - (counts - 1), counts - 1) + 1
+    ) / np.repeat(counts, counts - 1)
     c, n, s, e = path.arc_centre[k][rep], path.arc_normal[k][rep], path.start[k][rep], path.end[k][rep]
     theta = path.arc_sweep[k][rep] * frac
     v = s - c
@@ -195,7 +198,7 @@ def _arc_points(path: ToolPath, k: I64, counts: I64) -> F64:
     return c + rot + (h0 + (h1 - h0) * frac)[:, None] * n
 
 
-def path_strips(path: ToolPath, piece_s: float = PIECE_S) -> dict[str, tuple[list[F64], F64, I64]]:
+def path_strips(path: ToolPath, piece_s: float = PIECE_S) -> dict[str, tuple[list[F32], F64, I64]]:
     """The drawable path by mode entity name: strips ((P, 3) each), their start times and lines.
 
     A strip is a run of touching segments of one motion mode, split where `piece_s` machine seconds have
@@ -203,12 +206,14 @@ def path_strips(path: ToolPath, piece_s: float = PIECE_S) -> dict[str, tuple[lis
     """
     ok = np.all(np.isfinite(path.start), axis=1) & np.all(np.isfinite(path.end), axis=1)
     k = np.flatnonzero(ok)
-    out: dict[str, tuple[list[F64], F64, I64]] = {}
+    out: dict[str, tuple[list[F32], F64, I64]] = {}
     if k.shape[0] == 0:
         return out
     mode = np.array([PATH_ENTITIES[MotionMode(int(m))] for m in range(5)])[np.minimum(path.motion[k], 4)]
     is_arc = np.isfinite(path.arc_centre[k, 0]) & (path.arc_sweep[k] != 0.0)
-    counts = np.where(is_arc, np.clip(np.ceil(np.abs(np.degrees(path.arc_sweep[k])) / ARC_STEP_DEG), 1, 72), 1)
+    counts = np.where(
+        is_arc, np.clip(np.ceil(np.abs(np.degrees(path.arc_sweep[k])) / ARC_STEP_DEG), 1, 72), 1
+    )
     counts = counts.astype(np.int64)
     t0 = path.t0_s[k]
     piece = np.floor(t0 / piece_s).astype(np.int64)
@@ -225,7 +230,8 @@ def path_strips(path: ToolPath, piece_s: float = PIECE_S) -> dict[str, tuple[lis
         interior = _arc_points(path, k[arcs], counts[arcs])
         off = first[arcs] + new[arcs]
         pos = np.repeat(off, counts[arcs] - 1) + (
-            np.arange(interior.shape[0]) - np.repeat(np.cumsum(counts[arcs] - 1) - (counts[arcs] - 1), counts[arcs] - 1)
+            np.arange(interior.shape[0])
+            - np.repeat(np.cumsum(counts[arcs] - 1) - (counts[arcs] - 1), counts[arcs] - 1)
         )
         pts[pos] = interior
     starts = np.flatnonzero(new)

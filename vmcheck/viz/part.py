@@ -30,7 +30,9 @@ def _shaded(grid: DisplayGrid, rgb: U8, cells: npt.NDArray[np.int64]) -> U8:
     return np.clip(rgb[cells].astype(np.float64) * shade[:, None], 0, 255).astype(np.uint8)
 
 
-def log_snapshots(rec: rr.RecordingStream, snapshots: Sequence[StockSnapshot], wcs: str, line_at: npt.ArrayLike) -> int:
+def log_snapshots(
+    rec: rr.RecordingStream, snapshots: Sequence[StockSnapshot], wcs: str, line_at: npt.ArrayLike
+) -> int:
     """The stock at each snapshot; `line_at[k]` is the program line of snapshot k (for the line timeline)."""
     if not snapshots:
         return 0
@@ -72,7 +74,7 @@ def log_final_part(
     Hides the stock snapshots from then on (they show the same surface, uncoloured).
     """
     shown = display_grid(grid)
-    f = int(round(shown.cell_mm / grid.cell_mm))
+    f = round(shown.cell_mm / grid.cell_mm)
     mesh = height_mesh(shown)
     if diff is not None:
         rgb = deviation_rgb(pool_extreme(diff, f, "abs"), gouge_tol_mm, leftover_tol_mm).reshape(-1, 3)

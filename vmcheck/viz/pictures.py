@@ -19,15 +19,15 @@ import matplotlib
 
 matplotlib.use("Agg")  # before pyplot: headless in CI and over ssh
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import numpy.typing as npt  # noqa: E402
-from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import numpy.typing as npt
+from matplotlib.colors import BoundaryNorm, ListedColormap
 
-from vmcheck.removal.base import StockGrid  # noqa: E402
-from vmcheck.types import AxisStream, Finding, MotionMode  # noqa: E402
-from vmcheck.viz.colours import DEVIATION_RGB, SEVERITY_RGB, deviation_band_edges  # noqa: E402
-from vmcheck.viz.stock import pool_extreme  # noqa: E402
+from vmcheck.removal.base import StockGrid
+from vmcheck.types import AxisStream, Finding, MotionMode
+from vmcheck.viz.colours import DEVIATION_RGB, SEVERITY_RGB, deviation_band_edges
+from vmcheck.viz.stock import pool_extreme
 
 __all__ = ["DPI", "PIXELS", "deviation_map", "finding_text", "motion_plot"]
 
@@ -59,7 +59,12 @@ def _mark(ax: plt.Axes, findings: Sequence[Finding]) -> None:
         ax.plot(x, y, marker="X", ms=11, mec="black", mfc=_rgb(SEVERITY_RGB[f.severity]), mew=1.2, zorder=5)
         if n < _LABELLED:
             ax.annotate(
-                finding_text(f), (x, y), xytext=(8, 8), textcoords="offset points", fontsize=8, zorder=6,
+                finding_text(f),
+                (x, y),
+                xytext=(8, 8),
+                textcoords="offset points",
+                fontsize=8,
+                zorder=6,
                 bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "0.4", "alpha": 0.9},
             )
 
@@ -82,8 +87,9 @@ def deviation_map(
     x0, y0 = grid.x0 - d / 2, grid.y0 - d / 2
     ext = (x0, x0 + top.shape[1] * f * d, y0, y0 + top.shape[0] * f * d)
     aspect = (ext[3] - ext[2]) / max(ext[1] - ext[0], 1e-9)
-    fig, (ax_z, ax_d) = plt.subplots(1, 2, figsize=(12.5, max(3.6, 5.6 * aspect) + 0.9), dpi=DPI,
-                                     constrained_layout=True)
+    fig, (ax_z, ax_d) = plt.subplots(
+        1, 2, figsize=(12.5, max(3.6, 5.6 * aspect) + 0.9), dpi=DPI, constrained_layout=True
+    )
     im = ax_z.imshow(top, origin="lower", extent=ext, cmap="viridis", interpolation="nearest")
     fig.colorbar(im, ax=ax_z, label="height of the cut part Z (mm)", shrink=0.85)
     ax_z.set_title("cut part, top view")
@@ -93,14 +99,22 @@ def deviation_map(
     bounds = np.concatenate([[lo], edges, [hi]])
     cmap = ListedColormap([_rgb(c) for c in DEVIATION_RGB])
     cmap.set_bad((0.88, 0.88, 0.88))
-    im = ax_d.imshow(np.ma.masked_invalid(dev), origin="lower", extent=ext, cmap=cmap,
-                     norm=BoundaryNorm(bounds, cmap.N), interpolation="nearest")
+    im = ax_d.imshow(
+        np.ma.masked_invalid(dev),
+        origin="lower",
+        extent=ext,
+        cmap=cmap,
+        norm=BoundaryNorm(bounds, cmap.N),
+        interpolation="nearest",
+    )
     bar = fig.colorbar(im, ax=ax_d, shrink=0.85, ticks=bounds, spacing="uniform")
     bar.set_label("cut − target (mm): < 0 gouge, > 0 leftover; green within tolerance")
     bar.ax.set_yticklabels([f"{v:+.2f}" for v in bounds])
     n_err = sum(1 for x in findings if x.kind.value in ("gouge", "leftover"))
-    ax_d.set_title(f"deviation from the target, tolerance −{gouge_tol_mm:g} / +{leftover_tol_mm:g} mm\n"
-                   f"{n_err} finding{'s' if n_err != 1 else ''}")
+    ax_d.set_title(
+        f"deviation from the target, tolerance −{gouge_tol_mm:g} / +{leftover_tol_mm:g} mm\n"
+        f"{n_err} finding{'s' if n_err != 1 else ''}"
+    )
     for ax in (ax_z, ax_d):
         ax.set_xlabel("X (mm, WCS)")
         ax.set_ylabel("Y (mm, WCS)")
@@ -130,8 +144,9 @@ def motion_plot(out: Path, stream: AxisStream, findings: Sequence[Finding], *, t
     t_all = (stream.t_ns - stream.t_ns[0]).astype(np.float64) / 1e9 if n else np.zeros(0)
     k = np.arange(0, n, step)
     t = t_all[k]
-    fig, (ax_p, ax_f, ax_s) = plt.subplots(3, 1, figsize=(12.5, 7.5), dpi=DPI, sharex=True,
-                                           height_ratios=[3, 2, 1.4], constrained_layout=True)
+    fig, (ax_p, ax_f, ax_s) = plt.subplots(
+        3, 1, figsize=(12.5, 7.5), dpi=DPI, sharex=True, height_ratios=[3, 2, 1.4], constrained_layout=True
+    )
     for a, name in enumerate(stream.axes):
         unit = "°" if name in ("A", "B", "C") else "mm"
         ax_p.plot(t, stream.positions[k, a], lw=1.1, label=f"{name} ({unit})")
@@ -139,7 +154,9 @@ def motion_plot(out: Path, stream: AxisStream, findings: Sequence[Finding], *, t
     ax_p.legend(loc="upper right", ncols=len(stream.axes), fontsize=8)
     ax_f.plot(t, stream.feed_mm_min[k], lw=1.0, color=_rgb((40, 120, 230)), label="commanded feed")
     for i, (a0, a1) in enumerate(_spans(stream.motion[k] == MotionMode.RAPID, t)):
-        ax_f.axvspan(a0, a1, color=_rgb((230, 70, 60)), alpha=0.18, lw=0, label="rapid (G0)" if i == 0 else None)
+        ax_f.axvspan(
+            a0, a1, color=_rgb((230, 70, 60)), alpha=0.18, lw=0, label="rapid (G0)" if i == 0 else None
+        )
     ax_f.set_ylabel("feed (mm/min)")
     ax_f.legend(loc="upper right", fontsize=8)
     ax_s.plot(t, stream.spindle_rpm[k], lw=1.0, color="0.25")
@@ -151,14 +168,28 @@ def motion_plot(out: Path, stream: AxisStream, findings: Sequence[Finding], *, t
         label = f"T{stream.tool_ids[ti]}" if 0 <= ti < len(stream.tool_ids) else "no tool"
         for ax in (ax_p, ax_f, ax_s):
             ax.axvline(t_all[c], color="0.35", ls="--", lw=0.9)
-        ax_p.annotate(label, (t_all[c], 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12),
-                      textcoords="offset points", fontsize=8, color="0.25")
+        ax_p.annotate(
+            label,
+            (t_all[c], 1.0),
+            xycoords=("data", "axes fraction"),
+            xytext=(3, -12),
+            textcoords="offset points",
+            fontsize=8,
+            color="0.25",
+        )
     for i, fd in enumerate(sorted(findings, key=lambda f: f.time_s)):
         for ax in (ax_p, ax_f, ax_s):
             ax.axvline(fd.time_s, color=_rgb(SEVERITY_RGB[fd.severity]), lw=1.3, alpha=0.8)
         if i < _LABELLED:
-            ax_p.annotate(finding_text(fd), (fd.time_s, 0.0), xycoords=("data", "axes fraction"), xytext=(3, 4 + 11 * (i % 3)),
-                          textcoords="offset points", fontsize=8, color=_rgb(SEVERITY_RGB[fd.severity]))
+            ax_p.annotate(
+                finding_text(fd),
+                (fd.time_s, 0.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(3, 4 + 11 * (i % 3)),
+                textcoords="offset points",
+                fontsize=8,
+                color=_rgb(SEVERITY_RGB[fd.severity]),
+            )
     for ax in (ax_p, ax_f, ax_s):
         ax.grid(True, alpha=0.3)
     if title:

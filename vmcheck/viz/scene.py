@@ -35,8 +35,12 @@ F64 = npt.NDArray[np.float64]
 U8 = npt.NDArray[np.uint8]
 
 MACHINE_ROOT = "world/machine"
-_BODY_RGBA = {"static": (120, 125, 135, 90), "moving": (150, 160, 175, 110), "table": (110, 120, 135, 160),
-              "spindle": (170, 150, 120, 140)}
+_BODY_RGBA = {
+    "static": (120, 125, 135, 90),
+    "moving": (150, 160, 175, 110),
+    "table": (110, 120, 135, 160),
+    "spindle": (170, 150, 120, 140),
+}
 _FIXTURE_RGBA = (200, 150, 60, 150)
 _TARGET_RGBA = (60, 200, 120, 60)  # faint: an overlay to compare the cut part with, not a second part
 _TOOL_RGB = {"flute": (235, 190, 40), "shank": (170, 175, 185), "holder": (80, 85, 95)}
@@ -78,15 +82,22 @@ def _revolve(r: F64, z: F64, segments: int = _SEGMENTS) -> tuple[F64, npt.NDArra
     are closed by the ring collapsing to a point."""
     a = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
     p = r.shape[0]
-    v = np.column_stack([
-        (r[:, None] * np.cos(a)[None, :]).ravel(),
-        (r[:, None] * np.sin(a)[None, :]).ravel(),
-        np.repeat(z, segments),
-    ])
+    v = np.column_stack(
+        [
+            (r[:, None] * np.cos(a)[None, :]).ravel(),
+            (r[:, None] * np.sin(a)[None, :]).ravel(),
+            np.repeat(z, segments),
+        ]
+    )
     k = np.arange(p - 1)[:, None] * segments
     s0 = np.arange(segments)[None, :]
     s1 = (s0 + 1) % segments
-    i00, i01, i10, i11 = (k + s0).ravel(), (k + s1).ravel(), (k + segments + s0).ravel(), (k + segments + s1).ravel()
+    i00, i01, i10, i11 = (
+        (k + s0).ravel(),
+        (k + s1).ravel(),
+        (k + segments + s0).ravel(),
+        (k + segments + s1).ravel(),
+    )
     faces = np.concatenate([np.column_stack([i00, i01, i11]), np.column_stack([i00, i11, i10])])
     return v, faces
 
@@ -109,8 +120,9 @@ def tool_mesh(shape: ToolShape) -> rr.Mesh3D:
     part.append(part[-1])
     v, f = _revolve(np.array(r), np.array(z))
     colours = np.repeat(np.array([_TOOL_RGB[p] for p in part], np.uint8), _SEGMENTS, axis=0)
-    return rr.Mesh3D(vertex_positions=v.astype(np.float32), triangle_indices=f.astype(np.uint32),
-                     vertex_colors=colours)
+    return rr.Mesh3D(
+        vertex_positions=v.astype(np.float32), triangle_indices=f.astype(np.uint32), vertex_colors=colours
+    )
 
 
 def wcs_in_table(setup: Setup, work_offset: str = "G54") -> F64:
@@ -134,8 +146,11 @@ def log_scene(
             rec.log(paths[b.name], _transform(b.origin), static=True)
         mesh = b.to_mesh()
         if mesh is not None:
-            rec.log(f"{paths[b.name]}/mesh", _mesh(mesh, _BODY_RGBA.get(b.role.value, (150, 150, 150, 100))),
-                    static=True)
+            rec.log(
+                f"{paths[b.name]}/mesh",
+                _mesh(mesh, _BODY_RGBA.get(b.role.value, (150, 150, 150, 100))),
+                static=True,
+            )
     mount = machine.tool_mount
     mount_path = f"{paths[mount.body]}/tool_mount"
     rec.log(mount_path, _transform(mount.frame), static=True)
@@ -145,7 +160,9 @@ def log_scene(
     wcs = f"{paths[machine.table_surface.body]}/wcs"
     rec.log(wcs, rr.Transform3D(translation=wcs_in_table(setup, work_offset)), static=True)
     for fx in setup.fixtures:
-        rec.log(f"{wcs}/fixtures/{_entity_name(fx.name)}", _mesh(fx.shape.to_mesh(), _FIXTURE_RGBA), static=True)
+        rec.log(
+            f"{wcs}/fixtures/{_entity_name(fx.name)}", _mesh(fx.shape.to_mesh(), _FIXTURE_RGBA), static=True
+        )
     if target is not None:
         rec.log(f"{wcs}/target", _mesh(target, _TARGET_RGBA), static=True)
     return SceneTree(bodies=paths, tool=tool_path, wcs=wcs)

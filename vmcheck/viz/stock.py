@@ -57,7 +57,8 @@ class DisplayGrid:
 
     def centres(self) -> tuple[F64, F64]:
         ny, nx = self.top.shape
-        return self.x0 + np.arange(nx) * self.cell_mm, self.y0 + np.arange(ny) * self.cell_mm
+        x = self.x0 + np.arange(nx, dtype=np.float64) * self.cell_mm
+        return x, self.y0 + np.arange(ny, dtype=np.float64) * self.cell_mm
 
 
 @dataclass(frozen=True)
@@ -83,8 +84,10 @@ def pool_extreme(a: npt.ArrayLike, f: int, how: str) -> F32:
     ny, nx = x.shape
     py, px = -ny % f, -nx % f
     x = np.pad(x, ((0, py), (0, px)), constant_values=np.nan)
-    blocks = x.reshape(x.shape[0] // f, f, x.shape[1] // f, f).swapaxes(1, 2).reshape(
-        x.shape[0] // f, x.shape[1] // f, f * f
+    blocks = (
+        x.reshape(x.shape[0] // f, f, x.shape[1] // f, f)
+        .swapaxes(1, 2)
+        .reshape(x.shape[0] // f, x.shape[1] // f, f * f)
     )
     empty = np.all(np.isnan(blocks), axis=-1)
     if how == "min":
@@ -117,8 +120,21 @@ def slice_path(path: ToolPath, a: int, b: int) -> ToolPath:
     """Segments [a, b) of `path`, sharing its tools and files (so a remover's tool tables stay cached)."""
     arrays = {
         k: getattr(path, k)[a:b]
-        for k in ("start", "end", "arc_centre", "arc_normal", "arc_sweep", "tool", "motion", "spindle_rpm",
-                  "line", "file", "t0_s", "t1_s", "sample0")
+        for k in (
+            "start",
+            "end",
+            "arc_centre",
+            "arc_normal",
+            "arc_sweep",
+            "tool",
+            "motion",
+            "spindle_rpm",
+            "line",
+            "file",
+            "t0_s",
+            "t1_s",
+            "sample0",
+        )
     }
     return replace(path, **arrays)
 
@@ -143,7 +159,8 @@ def snapshot_segments(path: ToolPath, moments: int = MAX_MOMENTS) -> list[tuple[
     evenly = np.unique(np.clip(np.searchsorted(path.t0_s, at), 1, n - 1)) if n > 1 else np.zeros(0, np.int64)
     out: dict[int, str] = {int(s): "progress" for s in evenly}
     for s in changes:
-        key = path.tools[int(tool[s])].key if path.tools[int(tool[s])] is not None else str(int(tool[s]))
+        shape = path.tools[int(tool[s])]
+        key = shape.key if shape is not None else str(int(tool[s]))
         out[int(s)] = f"tool change to T{key}" if key.isdigit() else f'tool change to "{key}"'
     return sorted(out.items())
 

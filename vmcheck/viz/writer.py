@@ -90,13 +90,23 @@ def write_timeline(
         log_plots(rec, stream, idx)
     changes = log_tools(rec, setup, stream, path, idx, tree)
     strips = log_path(rec, path, tree)
-    line_at = [int(path.line[s.segment]) if s.segment < len(path) else (int(path.line[-1]) if len(path) else 0)
-               for s in snapshots]
+    line_at = [
+        int(path.line[s.segment]) if s.segment < len(path) else (int(path.line[-1]) if len(path) else 0)
+        for s in snapshots
+    ]
     n_snap = log_snapshots(rec, snapshots, tree.wcs, line_at)
     t_end = float(stream_seconds(stream)[-1]) if len(stream) else 0.0
     if final_grid is not None:
-        log_final_part(rec, final_grid, deviation, gouge_tol_mm=gouge_tol_mm, leftover_tol_mm=leftover_tol_mm,
-                       wcs=tree.wcs, time_s=t_end, line=int(stream.line[-1]) if len(stream) else 0)
+        log_final_part(
+            rec,
+            final_grid,
+            deviation,
+            gouge_tol_mm=gouge_tol_mm,
+            leftover_tol_mm=leftover_tol_mm,
+            wcs=tree.wcs,
+            time_s=t_end,
+            line=int(stream.line[-1]) if len(stream) else 0,
+        )
     markers = log_findings(rec, findings, path, tree.wcs)
     rec.flush()
     rec.disconnect()

@@ -32,8 +32,11 @@ def _up_to_cursor() -> rrb.VisibleTimeRanges:
     )
 
 
-def timeline_blueprint(wcs: str, accumulate: list[str], part_bounds_mm: F64 | None) -> rrb.Blueprint:
-    """The layout; `accumulate` are the entities drawn with everything up to the cursor.
+def timeline_blueprint(
+    wcs: str, tool: str, accumulate: list[str], part_bounds_mm: F64 | None
+) -> rrb.Blueprint:
+    """The layout; `tool` is the tool frame entity (shown in the part view too), `accumulate` the entities
+    drawn with everything up to the cursor.
 
     `part_bounds_mm` (2, 3) in the WCS, when known, aims the part view's eye at the part from the front
     left, above.
@@ -49,10 +52,14 @@ def timeline_blueprint(wcs: str, accumulate: list[str], part_bounds_mm: F64 | No
         eye = rrb.EyeControls3D(
             position=centre + np.array([-0.9, -1.3, 1.1]) * size, look_target=centre, eye_up=[0.0, 0.0, 1.0]
         )
-    part = rrb.Spatial3DView(name="part", origin=wcs, overrides=overrides, eye_controls=eye)
+    # the part view's origin is the workpiece frame: the tool, from another branch of the tree, is drawn
+    # relative to it, so the part stands still and the tool moves over it
+    part = rrb.Spatial3DView(
+        name="part", origin=wcs, contents=["$origin/**", f"{tool}/**"], overrides=overrides, eye_controls=eye
+    )
     machine = rrb.Spatial3DView(name="machine", origin="world", overrides=overrides)
     plots = rrb.Vertical(
-        rrb.TimeSeriesView(name="axis positions", origin="plots/axes"),
+        rrb.TimeSeriesView(name="axis positions (MCS)", origin="plots/axes"),
         rrb.TimeSeriesView(name="feed (mm/min)", origin="plots/feed"),
         rrb.TimeSeriesView(name="spindle (rpm)", origin="plots/spindle"),
         rrb.TextLogView(name="findings", origin=FINDINGS_LOG),

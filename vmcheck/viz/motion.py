@@ -98,29 +98,30 @@ def log_joints(rec: rr.RecordingStream, setup: Setup, stream: AxisStream, idx: I
             continue
         v = q[:, machine.axes.index(j.axis)]
         r0, t0 = b.origin[:3, :3], b.origin[:3, 3]
+        entity = tree.bodies[b.name]
         if j.kind is JointKind.LINEAR:
+            # a slide's rotation never changes: log it once, and only the translation per sample
+            rec.log(entity, rr.Transform3D.from_fields(mat3x3=r0), static=True)
             trans = t0 + np.outer(v, r0 @ j.direction)
-            mats = np.broadcast_to(r0, (v.shape[0], 3, 3))
+            columns = rr.Transform3D.columns(translation=trans)
         else:
             # origin · rotation about the pivot: the composition of vmcheck.machine.kinematics
             rot = rotation_matrices(j.direction, v)
             trans = t0 + (j.pivot_mm - rot @ j.pivot_mm) @ r0.T
-            mats = np.matmul(r0, rot)
-        rec.send_columns(
-            tree.bodies[b.name],
-            indexes=cols,
-            columns=rr.Transform3D.columns(translation=trans, mat3x3=mats.reshape(-1, 9)),
-        )
+            columns = rr.Transform3D.columns(translation=trans, mat3x3=np.matmul(r0, rot).reshape(-1, 9))
+        rec.send_columns(entity, indexes=cols, columns=columns)
         rows += v.shape[0]
     return rows
 
 
 def log_tools(
-    rec: rr.RecordingStream, setup: Setup, stream: AxisStream, path: ToolPath, idx: I64, tree: SceneTree
+    rec: rr.RecordingStream, setup: Setup, stream: AxisStream, path: ToolPath, tree: SceneTree
 ) -> int:
-    """The tool in the spindle: its mesh and frame at every tool change, and the tip in the WCS over time.
+    """The tool in the spindle: its mesh and frame (tip at the origin) at every tool change.
 
-    Returns the number of tool changes logged (the first tool counts as one).
+    Returns the number of tools logged (the first tool counts as one). The tool moves with the spindle
+    through the hierarchy, so no per-sample tool entity is needed: the part view includes the tool
+    subtree and Rerun draws it relative to the workpiece frame.
     """
     n = len(stream)
     if n == 0:
@@ -128,7 +129,6 @@ def log_tools(
     t = stream_seconds(stream)
     change = np.concatenate([[0], np.flatnonzero(stream.tool[1:] != stream.tool[:-1]) + 1])
     logged = 0
-    gauge = np.full(len(stream.tool_ids) + 1, np.nan)
     for k in change:
         ti = int(stream.tool[k])
         rec.set_time("machine_time", duration=float(t[k]))
@@ -138,47 +138,50 @@ def log_tools(
         if shape is None or tool is None:
             rec.log(f"{tree.tool}/mesh", rr.Clear(recursive=False))
             continue
-        gauge[ti] = tool.gauge_length_mm
         rec.log(tree.tool, rr.Transform3D(translation=[0.0, 0.0, -tool.gauge_length_mm]))
         rec.log(f"{tree.tool}/mesh", tool_mesh(shape))
         logged += 1
     rec.reset_time()
-    # the tool tip in the WCS, for the part view (which shows the workpiece frame only)
-    tip_rows = idx[(stream.tool[idx] >= 0)]
-    g = gauge[stream.tool[tip_rows]]
-    ok = np.isfinite(g)
-    tip_rows, g = tip_rows[ok], g[ok]
-    if tip_rows.shape[0] and {"X", "Y", "Z"} <= set(stream.axes):
-        base = stream.positions[tip_rows][:, [stream.axes.index(a) for a in ("X", "Y", "Z")]]
-        tip = base - setup.work_offset_mcs("G54")
-        tip[:, 2] -= g
-        rec.send_columns(
-            f"{tree.wcs}/tool_tip",
-            indexes=time_columns(t[tip_rows], stream.line[tip_rows]),
-            columns=rr.Points3D.columns(positions=tip, radii=np.full(tip.shape[0], -4.0, np.float32)),
-        )
     return logged
 
 
+def _run_ends(values: F64) -> I64:
+    """Indices of the first and last sample of every run of equal values: a step plot drawn through only
+    these points is the same plot (feed and spindle speed change a few times per program)."""
+    n = values.shape[0]
+    if n == 0:
+        return np.zeros(0, np.int64)
+    change = np.flatnonzero(values[1:] != values[:-1])
+    return np.unique(np.concatenate([[0, n - 1], change, change + 1])).astype(np.int64)
+
+
 def log_plots(rec: rr.RecordingStream, stream: AxisStream, idx: I64) -> int:
-    """Axis positions, commanded feed and spindle speed at the display samples; returns the series count."""
-    cols = time_columns(stream_seconds(stream)[idx], stream.line[idx])
-    series = 0
-    for a, name in enumerate(stream.axes):
-        unit = "°" if name in ("A", "B", "C") else "mm"
-        rec.log(f"plots/axes/{name}", rr.SeriesLines(names=f"{name} ({unit})"), static=True)
-        rec.send_columns(
-            f"plots/axes/{name}", indexes=cols, columns=rr.Scalars.columns(scalars=stream.positions[idx, a])
-        )
-        series += 1
+    """Axis positions (one entity, a series per axis), commanded feed and spindle speed (only the ends of
+    their constant runs) at the display samples; returns the number of series."""
+    t = stream_seconds(stream)[idx]
+    line = stream.line[idx]
+    na = len(stream.axes)
+    names = [f"{a} ({'°' if a in ('A', 'B', 'C') else 'mm'})" for a in stream.axes]
+    rec.log("plots/axes", rr.SeriesLines(names=names), static=True)
+    rec.send_columns(
+        "plots/axes",
+        indexes=time_columns(t, line),
+        columns=rr.Scalars.columns(scalars=stream.positions[idx].reshape(-1)).partition(
+            np.full(idx.shape[0], na)
+        ),
+    )
     for entity, label, values in (
         ("plots/feed", "feed (mm/min)", stream.feed_mm_min[idx]),
         ("plots/spindle", "spindle (rpm)", stream.spindle_rpm[idx]),
     ):
+        keep = _run_ends(values)
         rec.log(entity, rr.SeriesLines(names=label), static=True)
-        rec.send_columns(entity, indexes=cols, columns=rr.Scalars.columns(scalars=values))
-        series += 1
-    return series
+        rec.send_columns(
+            entity,
+            indexes=time_columns(t[keep], line[keep]),
+            columns=rr.Scalars.columns(scalars=values[keep]),
+        )
+    return na + 2
 
 
 def _arc_points(path: ToolPath, k: I64, counts: I64) -> F64:

@@ -17,7 +17,7 @@ import rerun as rr
 
 from vmcheck.removal.base import StockGrid
 from vmcheck.viz.colours import STOCK_RGB, deviation_rgb, hillshade
-from vmcheck.viz.stock import DisplayGrid, StockSnapshot, display_grid, height_mesh, pool_extreme
+from vmcheck.viz.stock import PART_CELLS, DisplayGrid, StockSnapshot, display_grid, height_mesh, pool_extreme
 
 __all__ = ["log_final_part", "log_snapshots"]
 
@@ -73,7 +73,7 @@ def log_final_part(
 
     Hides the stock snapshots from then on (they show the same surface, uncoloured).
     """
-    shown = display_grid(grid)
+    shown = display_grid(grid, PART_CELLS)
     f = round(shown.cell_mm / grid.cell_mm)
     mesh = height_mesh(shown)
     if diff is not None:

@@ -97,14 +97,13 @@ def deviation_map(
     lo = min(float(np.nanmin(dev)) if np.isfinite(dev).any() else 0.0, 1.5 * edges[0])
     hi = max(float(np.nanmax(dev)) if np.isfinite(dev).any() else 0.0, 1.5 * edges[-1])
     bounds = np.concatenate([[lo], edges, [hi]])
-    cmap = ListedColormap([_rgb(c) for c in DEVIATION_RGB])
-    cmap.set_bad((0.88, 0.88, 0.88))
+    cmap = ListedColormap([_rgb(c) for c in DEVIATION_RGB]).with_extremes(bad=(0.88, 0.88, 0.88))
     im = ax_d.imshow(
         np.ma.masked_invalid(dev),
         origin="lower",
         extent=ext,
         cmap=cmap,
-        norm=BoundaryNorm(bounds, cmap.N),
+        norm=BoundaryNorm(bounds, len(DEVIATION_RGB)),
         interpolation="nearest",
     )
     bar = fig.colorbar(im, ax=ax_d, shrink=0.85, ticks=bounds, spacing="uniform")

@@ -23,6 +23,7 @@ from vmcheck.removal.base import CutReport, Remover, StockGrid, ToolPath
 __all__ = [
     "DISPLAY_CELLS",
     "MAX_MOMENTS",
+    "PART_CELLS",
     "DisplayGrid",
     "HeightMesh",
     "StockSnapshot",
@@ -38,8 +39,10 @@ F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 
-DISPLAY_CELLS = 160
-"""Largest display grid side: 160 × 128 cells for the pocket's 100 × 80 mm block (0.63 mm cells)."""
+DISPLAY_CELLS = 128
+"""Largest display grid side of the snapshots: 128 × 103 cells for the pocket's 100 × 80 mm block."""
+PART_CELLS = 200
+"""Largest display grid side of the final part, the one people look at closely (0.5 mm on the pocket)."""
 MAX_MOMENTS = 6
 """Evenly spaced snapshots besides the tool changes; tool changes beyond `MAX_SNAPSHOTS` are thinned."""
 MAX_SNAPSHOTS = 12

@@ -22,7 +22,15 @@ from vmcheck.setup import Setup
 from vmcheck.types import AxisStream, Finding
 from vmcheck.viz.blueprint import timeline_blueprint
 from vmcheck.viz.findings import log_findings
-from vmcheck.viz.motion import display_samples, log_joints, log_path, log_plots, log_tools, stream_seconds
+from vmcheck.viz.motion import (
+    PATH_ENTITIES,
+    display_samples,
+    log_joints,
+    log_path,
+    log_plots,
+    log_tools,
+    stream_seconds,
+)
 from vmcheck.viz.part import log_final_part, log_snapshots
 from vmcheck.viz.scene import body_paths, log_scene
 from vmcheck.viz.stock import StockSnapshot
@@ -80,15 +88,19 @@ def write_timeline(
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id or out.stem, send_properties=False)
     bounds = setup.stock.bounds_mm if setup.stock is not None else setup.bounds_mm()
     # the blueprint goes in with the sink, before any data: the entity paths come from the machine alone
-    wcs = f"{body_paths(setup.machine)[setup.machine.table_surface.body]}/wcs"
-    rec.save(out, default_blueprint=timeline_blueprint(wcs, [f"{wcs}/path", f"{wcs}/findings"], bounds))
+    paths = body_paths(setup.machine)
+    wcs = f"{paths[setup.machine.table_surface.body]}/wcs"
+    tool = f"{paths[setup.machine.tool_mount.body]}/tool_mount/tool"
+    # overrides name single entities (no globs in 0.41): every path entity, and the markers
+    accumulate = [f"{wcs}/path/{m}" for m in dict.fromkeys(PATH_ENTITIES.values())] + [f"{wcs}/findings"]
+    rec.save(out, default_blueprint=timeline_blueprint(wcs, tool, accumulate, bounds))
     rec.set_log_time_enabled(False)
     tree = log_scene(rec, setup, target=target)
     idx = display_samples(stream)
     if idx.shape[0]:
         log_joints(rec, setup, stream, idx, tree)
         log_plots(rec, stream, idx)
-    changes = log_tools(rec, setup, stream, path, idx, tree)
+    changes = log_tools(rec, setup, stream, path, tree)
     strips = log_path(rec, path, tree)
     line_at = [
         int(path.line[s.segment]) if s.segment < len(path) else (int(path.line[-1]) if len(path) else 0)

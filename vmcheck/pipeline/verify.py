@@ -130,7 +130,7 @@ def verify(
     path = toolpath_from_stream(stream, s)
     timings["toolpath_s"] = time.perf_counter() - t
     deviation = None
-    visuals = Visuals()
+    visuals = Visuals(rerun=rerun, stream=stream, setup=s)
     checks = ["overtravel"]
     if s.stock is None:
         warnings.append("the setup has no [stock]: only the machine limits were checked")
@@ -139,7 +139,7 @@ def verify(
     else:
         t = time.perf_counter()
         hf = HeightfieldRemover(s.stock, resolution_mm=resolution)
-        cut = visuals.cut(hf, path, snapshots=rerun is not None)
+        cut = visuals.cut(hf, path)
         timings["remove_s"] = time.perf_counter() - t
         findings += stock_findings(
             path, cut, contact_tolerance_mm=thresholds.contact_tolerance_mm, block_text=block
@@ -161,9 +161,7 @@ def verify(
             checks += ["gouge", "leftover"]
             timings["deviation_s"] = time.perf_counter() - t
     if rerun is not None:
-        t = time.perf_counter()
-        visuals.write_rerun(rerun, stream, s, path, findings, deviation, gouge_tol, leftover_tol)
-        timings["timeline_s"] = time.perf_counter() - t
+        timings["timeline_s"] = visuals.write_rerun(path, findings, deviation, gouge_tol, leftover_tol)
     result = VerifyResult.build(
         input=str(input_path),
         remover=remover,

@@ -24,6 +24,7 @@ from vmcheck.report.markdown import write_markdown
 from vmcheck.report.model import VerifyResult
 from vmcheck.setup import Setup
 from vmcheck.types import AxisStream, Finding
+from vmcheck.viz.background import BackgroundTimeline
 from vmcheck.viz.stock import StockSnapshot, cut_with_snapshots
 
 __all__ = ["REPORT_FILES", "Visuals"]
@@ -40,55 +41,69 @@ REPORT_FILES = {
 
 @dataclass
 class Visuals:
-    """Collects what the pictures need while `verify` runs, and writes them."""
+    """Collects what the pictures need while `verify` runs, and writes them.
 
+    With `rerun` set, the recording is started in the background right after the cut
+    (`vmcheck.viz.background`) and finished by `write_rerun`.
+    """
+
+    rerun: Path | None = None
+    stream: AxisStream | None = None
+    setup: Setup | None = None
     target: trimesh.Trimesh | None = None
     snapshots: list[StockSnapshot] = field(default_factory=list)
     remover: HeightfieldRemover | None = None
     seconds: dict[str, float] = field(default_factory=dict)
+    _timeline: BackgroundTimeline | None = None
 
-    def cut(self, remover: HeightfieldRemover, path: ToolPath, *, snapshots: bool) -> CutReport:
-        """`remover.cut(path)`, in slices with stock snapshots between them when `snapshots`."""
+    def cut(self, remover: HeightfieldRemover, path: ToolPath) -> CutReport:
+        """`remover.cut(path)`; with `rerun`, in slices with stock snapshots, then start the recording."""
         self.remover = remover
-        if not snapshots:
+        if self.rerun is None:
             return remover.cut(path)
         report, snaps = cut_with_snapshots(remover, path)
         self.snapshots = list(snaps)
+        self._start(path)
         return report
+
+    def _start(self, path: ToolPath) -> None:
+        assert self.rerun is not None and self.stream is not None and self.setup is not None
+        out = self.rerun
+        if out.suffix.lower() != ".rrd":
+            raise UsageError(f"--rerun {out}: a Rerun recording is written as a .rrd file")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        t = time.perf_counter()
+        self._timeline = BackgroundTimeline()
+        self._timeline.start(out, self.setup, self.stream, path, self.snapshots)
+        self.seconds["timeline_start_s"] = time.perf_counter() - t
 
     def final_grid(self) -> StockGrid | None:
         return self.remover.stock_grid(copy=False) if self.remover is not None else None
 
     def write_rerun(
         self,
-        out: Path,
-        stream: AxisStream,
-        setup: Setup,
         path: ToolPath,
         findings: list[Finding],
         deviation: DeviationResult | None,
         gouge_tol_mm: float,
         leftover_tol_mm: float,
-    ) -> None:
-        """The run as a Rerun recording at `out` (see `vmcheck.viz.writer.write_timeline`)."""
-        from vmcheck.viz.writer import write_timeline
-
-        if out.suffix.lower() != ".rrd":
-            raise UsageError(f"--rerun {out}: a Rerun recording is written as a .rrd file")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        write_timeline(
-            out,
-            stream=stream,
-            setup=setup,
-            path=path,
-            findings=findings,
-            snapshots=self.snapshots,
+    ) -> float:
+        """Finish the Rerun recording (started by `cut`, or here for a run without stock); returns the
+        seconds verify waited for the writer (the snapshots and the start are part of the cut's time)."""
+        if self._timeline is None:
+            self._start(path)
+        assert self._timeline is not None
+        t = time.perf_counter()
+        self._timeline.finish(
+            findings,
             final_grid=self.final_grid(),
             deviation=deviation.diff if deviation is not None else None,
             target=self.target,
             gouge_tol_mm=gouge_tol_mm,
             leftover_tol_mm=leftover_tol_mm,
         )
+        self._timeline = None
+        return time.perf_counter() - t
 
     def write_report_dir(
         self,

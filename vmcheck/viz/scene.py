@@ -27,6 +27,7 @@ __all__ = [
     "SceneTree",
     "body_paths",
     "log_scene",
+    "log_target",
     "tool_mesh",
     "wcs_in_table",
 ]
@@ -130,13 +131,7 @@ def wcs_in_table(setup: Setup, work_offset: str = "G54") -> F64:
     return setup.work_offset_mcs(work_offset) + setup.machine.machine_zero_table
 
 
-def log_scene(
-    rec: rr.RecordingStream,
-    setup: Setup,
-    *,
-    target: trimesh.Trimesh | None = None,
-    work_offset: str = "G54",
-) -> SceneTree:
+def log_scene(rec: rr.RecordingStream, setup: Setup, *, work_offset: str = "G54") -> SceneTree:
     """Log everything that never moves relative to its parent, once (static), and return the tree."""
     machine = setup.machine
     paths = body_paths(machine)
@@ -163,9 +158,12 @@ def log_scene(
         rec.log(
             f"{wcs}/fixtures/{_entity_name(fx.name)}", _mesh(fx.shape.to_mesh(), _FIXTURE_RGBA), static=True
         )
-    if target is not None:
-        rec.log(f"{wcs}/target", _mesh(target, _TARGET_RGBA), static=True)
     return SceneTree(bodies=paths, tool=tool_path, wcs=wcs)
+
+
+def log_target(rec: rr.RecordingStream, wcs: str, target: trimesh.Trimesh) -> None:
+    """The target part as a faint overlay in the workpiece frame (static)."""
+    rec.log(f"{wcs}/target", _mesh(target, _TARGET_RGBA), static=True)
 
 
 def _entity_name(name: str) -> str:

@@ -19,6 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from vmcheck.removal.base import CutReport, Remover, StockGrid, ToolPath
+from vmcheck.removal.heightfield import HeightfieldRemover
 
 __all__ = [
     "DISPLAY_CELLS",
@@ -86,26 +87,31 @@ def pool_extreme(a: npt.ArrayLike, f: int, how: str) -> F32:
         return x.copy()
     ny, nx = x.shape
     py, px = -ny % f, -nx % f
-    x = np.pad(x, ((0, py), (0, px)), constant_values=np.nan)
-    blocks = (
-        x.reshape(x.shape[0] // f, f, x.shape[1] // f, f)
-        .swapaxes(1, 2)
-        .reshape(x.shape[0] // f, x.shape[1] // f, f * f)
-    )
-    empty = np.all(np.isnan(blocks), axis=-1)
+    if py or px:
+        x = np.pad(x, ((0, py), (0, px)), constant_values=np.nan)
+
+    # fmin / fmax skip NaN (and give NaN only where every cell is NaN); folding the f rows, then the f
+    # columns of each block with whole-array ufuncs is ~10× faster than a ufunc.reduce over short axes
+    def red(op: np.ufunc) -> F32:
+        rows = x[0::f]
+        for k in range(1, f):
+            rows = op(rows, x[k::f])
+        out = rows[:, 0::f]
+        for k in range(1, f):
+            out = op(out, rows[:, k::f])
+        return np.asarray(out, dtype=np.float32)
+
     if how == "min":
-        out = np.where(np.isnan(blocks), np.inf, blocks).min(-1)
-    elif how == "max":
-        out = np.where(np.isnan(blocks), -np.inf, blocks).max(-1)
-    else:
-        lo = np.where(np.isnan(blocks), np.inf, blocks).min(-1)
-        hi = np.where(np.isnan(blocks), -np.inf, blocks).max(-1)
-        out = np.where(np.abs(lo) >= np.abs(hi), lo, hi)
-    return np.where(empty, np.float32(np.nan), out).astype(np.float32)
+        return red(np.fmin)
+    if how == "max":
+        return red(np.fmax)
+    lo, hi = red(np.fmin), red(np.fmax)
+    return np.where(np.abs(lo) >= np.abs(hi), lo, hi).astype(np.float32)
 
 
-def display_grid(grid: StockGrid, cells: int = DISPLAY_CELLS) -> DisplayGrid:
-    """A min-pooled copy of `grid` with at most `cells` cells along its longer side."""
+def display_grid(grid: StockGrid, cells: int = DISPLAY_CELLS, *, floor: F32 | None = None) -> DisplayGrid:
+    """A min-pooled copy of `grid` with at most `cells` cells along its longer side (`floor`: the pooled
+    floor when already known: it never changes while cutting)."""
     f = _pool_factor(grid.shape, cells)
     d = grid.cell_mm * f
     # a pooled cell's centre is the centre of its f × f block
@@ -115,7 +121,7 @@ def display_grid(grid: StockGrid, cells: int = DISPLAY_CELLS) -> DisplayGrid:
         y0=grid.y0 + shift,
         cell_mm=d,
         top=pool_extreme(grid.top, f, "min"),
-        floor=pool_extreme(grid.floor, f, "min"),
+        floor=pool_extreme(grid.floor, f, "min") if floor is None else floor,
     )
 
 
@@ -176,7 +182,15 @@ def cut_with_snapshots(
     marks = snapshot_segments(path, moments)
     n = len(path)
     t_start = float(path.t0_s[0]) if n else 0.0
-    snaps = [StockSnapshot(t_start, 0, "start", display_grid(remover.stock_grid(), cells))]
+
+    def grid() -> StockGrid:
+        # the live arrays when the remover shares them: they are pooled at once, never kept
+        if isinstance(remover, HeightfieldRemover):
+            return remover.stock_grid(copy=False)
+        return remover.stock_grid()
+
+    first = display_grid(grid(), cells)
+    snaps = [StockSnapshot(t_start, 0, "start", first)]
     parts: list[CutReport] = []
     a = 0
     for seg, reason in [*marks, (n, "end")]:
@@ -184,7 +198,7 @@ def cut_with_snapshots(
             parts.append(remover.cut(slice_path(path, a, seg)))
             a = seg
         t = float(path.t0_s[seg]) if seg < n else (float(path.t1_s[-1]) if n else 0.0)
-        snaps.append(StockSnapshot(t, seg, reason, display_grid(remover.stock_grid(), cells)))
+        snaps.append(StockSnapshot(t, seg, reason, display_grid(grid(), cells, floor=first.floor)))
     if not parts:
         parts.append(remover.cut(path))
     report = CutReport(

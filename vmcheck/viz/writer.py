@@ -32,10 +32,10 @@ from vmcheck.viz.motion import (
     stream_seconds,
 )
 from vmcheck.viz.part import log_final_part, log_snapshots
-from vmcheck.viz.scene import body_paths, log_scene
+from vmcheck.viz.scene import body_paths, log_scene, log_target
 from vmcheck.viz.stock import StockSnapshot
 
-__all__ = ["APPLICATION_ID", "TimelineStats", "write_timeline"]
+__all__ = ["APPLICATION_ID", "TimelineStats", "TimelineWriter", "write_timeline"]
 
 APPLICATION_ID = "vmcheck"
 
@@ -54,6 +54,99 @@ class TimelineStats:
     tool_changes: int
 
 
+class TimelineWriter:
+    """A recording in two steps, as verify produces its pieces: `motion` (machine, tool, path, stock
+    snapshots: known once the stock is cut) then `result` (final part, target, findings: known at the end).
+
+    Args:
+        out: the .rrd to write (overwritten).
+        setup: machine, tools, fixtures and work offset G54 (the WCS the path and findings are in).
+        recording_id: fixed id for reproducible files; default: derived from the output name.
+    """
+
+    def __init__(self, out: Path, setup: Setup, *, recording_id: str | None = None) -> None:
+        self._t0 = time.perf_counter()
+        self.out = Path(out)
+        self.setup = setup
+        rec = rr.RecordingStream(
+            APPLICATION_ID, recording_id=recording_id or self.out.stem, send_properties=False
+        )
+        bounds = setup.stock.bounds_mm if setup.stock is not None else setup.bounds_mm()
+        # the blueprint goes in with the sink, before any data: the entity paths come from the machine alone
+        paths = body_paths(setup.machine)
+        wcs = f"{paths[setup.machine.table_surface.body]}/wcs"
+        tool = f"{paths[setup.machine.tool_mount.body]}/tool_mount/tool"
+        # overrides name single entities (no globs in 0.41): every path entity, and the markers
+        accumulate = [f"{wcs}/path/{m}" for m in dict.fromkeys(PATH_ENTITIES.values())] + [f"{wcs}/findings"]
+        rec.save(self.out, default_blueprint=timeline_blueprint(wcs, tool, accumulate, bounds))
+        rec.set_log_time_enabled(False)
+        self.rec = rec
+        self.tree = log_scene(rec, setup)
+        self._display = self._tools = self._snaps = 0
+        self._strips: dict[str, int] = {}
+        self._stream: AxisStream | None = None
+        self._path: ToolPath | None = None
+
+    def motion(self, stream: AxisStream, path: ToolPath, snapshots: Sequence[StockSnapshot] = ()) -> None:
+        """The machine's motion, the tools, the tool path and the stock snapshots."""
+        rec, tree = self.rec, self.tree
+        idx = display_samples(stream)
+        if idx.shape[0]:
+            log_joints(rec, self.setup, stream, idx, tree)
+            log_plots(rec, stream, idx)
+        self._display = int(idx.shape[0])
+        self._tools = log_tools(rec, self.setup, stream, path, tree)
+        self._strips = log_path(rec, path, tree)
+        line_at = [
+            int(path.line[s.segment]) if s.segment < len(path) else (int(path.line[-1]) if len(path) else 0)
+            for s in snapshots
+        ]
+        self._snaps = log_snapshots(rec, snapshots, tree.wcs, line_at)
+        self._stream, self._path = stream, path
+
+    def result(
+        self,
+        findings: Sequence[Finding] = (),
+        *,
+        final_grid: StockGrid | None = None,
+        deviation: npt.NDArray[np.float32] | None = None,
+        target: trimesh.Trimesh | None = None,
+        gouge_tol_mm: float = 0.05,
+        leftover_tol_mm: float = 0.05,
+    ) -> TimelineStats:
+        """The final part (coloured by `deviation`, the (ny, nx) signed deviation of `final_grid` from the
+        target), the target overlay, the findings; then flush and close the file."""
+        stream, path = self._stream, self._path
+        assert stream is not None and path is not None, "motion() first"
+        rec, tree = self.rec, self.tree
+        if target is not None:
+            log_target(rec, tree.wcs, target)
+        if final_grid is not None:
+            log_final_part(
+                rec,
+                final_grid,
+                deviation,
+                gouge_tol_mm=gouge_tol_mm,
+                leftover_tol_mm=leftover_tol_mm,
+                wcs=tree.wcs,
+                time_s=float(stream_seconds(stream)[-1]) if len(stream) else 0.0,
+                line=int(stream.line[-1]) if len(stream) else 0,
+            )
+        markers = log_findings(rec, findings, path, tree.wcs)
+        rec.flush()
+        rec.disconnect()
+        return TimelineStats(
+            path=self.out,
+            bytes=self.out.stat().st_size,
+            seconds=time.perf_counter() - self._t0,
+            display_samples=self._display,
+            path_strips=self._strips,
+            snapshots=self._snaps,
+            markers=markers,
+            tool_changes=self._tools,
+        )
+
+
 def write_timeline(
     out: Path,
     *,
@@ -69,66 +162,14 @@ def write_timeline(
     leftover_tol_mm: float = 0.05,
     recording_id: str | None = None,
 ) -> TimelineStats:
-    """Write the recording of one run to `out` (overwritten).
-
-    Args:
-        stream: the axis stream verified (its first sample is machine_time 0).
-        setup: machine, tools, fixtures and work offset G54 (the WCS the path and findings are in).
-        path: the tool path (WCS) the remover cut.
-        findings: every finding of the run.
-        snapshots: stock snapshots from `vmcheck.viz.stock.cut_with_snapshots`.
-        final_grid: the stock after the program, shown as the final part.
-        deviation: (ny, nx) signed deviation of `final_grid` from the target (`DeviationResult.diff`).
-        target: the target part (WCS), shown as a faint overlay.
-        gouge_tol_mm, leftover_tol_mm: the tolerance bands of the deviation colours.
-        recording_id: fixed id for reproducible files; default: derived from the output name.
-    """
-    t_start = time.perf_counter()
-    out = Path(out)
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id or out.stem, send_properties=False)
-    bounds = setup.stock.bounds_mm if setup.stock is not None else setup.bounds_mm()
-    # the blueprint goes in with the sink, before any data: the entity paths come from the machine alone
-    paths = body_paths(setup.machine)
-    wcs = f"{paths[setup.machine.table_surface.body]}/wcs"
-    tool = f"{paths[setup.machine.tool_mount.body]}/tool_mount/tool"
-    # overrides name single entities (no globs in 0.41): every path entity, and the markers
-    accumulate = [f"{wcs}/path/{m}" for m in dict.fromkeys(PATH_ENTITIES.values())] + [f"{wcs}/findings"]
-    rec.save(out, default_blueprint=timeline_blueprint(wcs, tool, accumulate, bounds))
-    rec.set_log_time_enabled(False)
-    tree = log_scene(rec, setup, target=target)
-    idx = display_samples(stream)
-    if idx.shape[0]:
-        log_joints(rec, setup, stream, idx, tree)
-        log_plots(rec, stream, idx)
-    changes = log_tools(rec, setup, stream, path, tree)
-    strips = log_path(rec, path, tree)
-    line_at = [
-        int(path.line[s.segment]) if s.segment < len(path) else (int(path.line[-1]) if len(path) else 0)
-        for s in snapshots
-    ]
-    n_snap = log_snapshots(rec, snapshots, tree.wcs, line_at)
-    t_end = float(stream_seconds(stream)[-1]) if len(stream) else 0.0
-    if final_grid is not None:
-        log_final_part(
-            rec,
-            final_grid,
-            deviation,
-            gouge_tol_mm=gouge_tol_mm,
-            leftover_tol_mm=leftover_tol_mm,
-            wcs=tree.wcs,
-            time_s=t_end,
-            line=int(stream.line[-1]) if len(stream) else 0,
-        )
-    markers = log_findings(rec, findings, path, tree.wcs)
-    rec.flush()
-    rec.disconnect()
-    return TimelineStats(
-        path=out,
-        bytes=out.stat().st_size,
-        seconds=time.perf_counter() - t_start,
-        display_samples=int(idx.shape[0]),
-        path_strips=strips,
-        snapshots=n_snap,
-        markers=markers,
-        tool_changes=changes,
+    """Write the recording of one run to `out` in one go (`TimelineWriter`'s two steps; arguments there)."""
+    writer = TimelineWriter(out, setup, recording_id=recording_id)
+    writer.motion(stream, path, snapshots)
+    return writer.result(
+        findings,
+        final_grid=final_grid,
+        deviation=deviation,
+        target=target,
+        gouge_tol_mm=gouge_tol_mm,
+        leftover_tol_mm=leftover_tol_mm,
     )

@@ -26,7 +26,8 @@ demo: $(VENV)/.installed
 		-o $(OUT)/pocket.mcap --force
 	$(BIN)/vmcheck info $(OUT)/pocket.mcap
 	$(BIN)/vmcheck verify $(OUT)/pocket.mcap --target reference_parts/pocket/target.stl \
-		--report $(OUT)/pocket-report.json --junit $(OUT)/pocket-junit.xml
+		--report $(OUT)/pocket-report.json --junit $(OUT)/pocket-junit.xml \
+		--rerun $(OUT)/pocket.rrd --report-dir $(OUT)/pocket
 
 test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest

@@ -471,3 +471,22 @@ def test_view_converts_a_recording(tmp_path: Path) -> None:
     assert rrd == tmp_path / "pocket.rrd" and not outcome.spawned
     ch = _chunks(rrd)
     assert WCS + "/stock" in ch and WCS + "/path/feed" in ch and WCS + "/target" not in ch
+
+
+def test_bad_rerun_and_report_dir_paths_are_one_line_errors(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    plate = ROOT / "reference_parts" / "plate"
+    base = ["verify", str(plate / "plate.mpf"), "--setup", str(plate / "setup.toml")]
+    (tmp_path / "dir.rrd").mkdir()
+    (tmp_path / "file").write_text("x")
+    for extra, words in (
+        (["--rerun", str(tmp_path / "x.txt")], ".rrd file"),
+        (["--rerun", str(tmp_path / "dir.rrd")], "could not write the Rerun recording"),
+        (["--report-dir", str(tmp_path / "file")], "is not a folder"),
+        (["--report-dir", str(tmp_path / "file" / "sub")], "cannot create the folder"),
+    ):
+        capsys.readouterr()
+        assert run(base + extra) == EXIT_BAD_INPUT, extra
+        err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+        assert len(err) == 1 and err[0].startswith("vmcheck: error: ") and words in err[0], err

@@ -71,7 +71,7 @@ class Visuals:
         out = self.rerun
         if out.suffix.lower() != ".rrd":
             raise UsageError(f"--rerun {out}: a Rerun recording is written as a .rrd file")
-        out.parent.mkdir(parents=True, exist_ok=True)
+        _make_folder(out.parent, f"--rerun {out}")
         t = time.perf_counter()
         self._timeline = BackgroundTimeline()
         self._timeline.start(out, self.setup, self.stream, path, self.snapshots)
@@ -119,7 +119,7 @@ class Visuals:
 
         if folder.exists() and not folder.is_dir():
             raise UsageError(f"--report-dir {folder}: exists and is not a folder")
-        folder.mkdir(parents=True, exist_ok=True)
+        _make_folder(folder, f"--report-dir {folder}")
         t = time.perf_counter()
         written = [folder / REPORT_FILES["json"], folder / REPORT_FILES["junit"]]
         write_json(result, written[0])
@@ -147,3 +147,11 @@ class Visuals:
         written.append(summary)
         self.seconds["report_dir_s"] = time.perf_counter() - t
         return written
+
+
+def _make_folder(folder: Path, option: str) -> None:
+    """Create `folder` (and its parents) or raise a one-line `UsageError` naming the option."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"{option}: cannot create the folder {folder}: {e.strerror or e}") from e

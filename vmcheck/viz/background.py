@@ -47,6 +47,9 @@ def _child(
     snapshots: Sequence[StockSnapshot],
 ) -> None:
     try:
+        # rerun's own log lines (a warning when a failed file sink drops its data) would break the CLI's
+        # one-line errors: the child's failures go back through the pipe instead
+        os.environ.setdefault("RUST_LOG", "off")
         from vmcheck.viz.writer import TimelineWriter
 
         writer = TimelineWriter(out, setup)

@@ -29,7 +29,7 @@ from vmcheck.types import AxisStream, Finding, MotionMode
 from vmcheck.viz.colours import DEVIATION_RGB, SEVERITY_RGB, deviation_band_edges
 from vmcheck.viz.stock import pool_extreme
 
-__all__ = ["DPI", "PIXELS", "deviation_map", "finding_text", "motion_plot"]
+__all__ = ["DPI", "PIXELS", "ZOOM_HALF_MM", "deviation_map", "finding_text", "motion_plot"]
 
 F64 = npt.NDArray[np.float64]
 
@@ -37,6 +37,8 @@ DPI = 110
 PIXELS = 600
 """Grid cells kept along the longer side of a map (about its width in pixels)."""
 _MAX_PLOT_POINTS = 20_000
+ZOOM_HALF_MM = 6.0
+"""Half the side of the zoom window around the deepest deviation finding."""
 _LABELLED = 12  # findings labelled by text; the rest are marked only (a broken program has thousands)
 
 
@@ -69,6 +71,12 @@ def _mark(ax: plt.Axes, findings: Sequence[Finding]) -> None:
             )
 
 
+def _worst(findings: Sequence[Finding]) -> Finding | None:
+    """The deepest gouge or leftover with a position, None when there is none."""
+    dev = [f for f in findings if f.kind.value in ("gouge", "leftover") and f.position is not None]
+    return max(dev, key=lambda f: f.depth_mm or 0.0) if dev else None
+
+
 def deviation_map(
     out: Path,
     grid: StockGrid,
@@ -79,7 +87,8 @@ def deviation_map(
     leftover_tol_mm: float,
     title: str = "",
 ) -> Path:
-    """Write the top view of the cut part and its deviation from the target to `out` (PNG)."""
+    """Write the top view of the cut part, its deviation from the target and, when a deviation finding
+    exists, a full-resolution zoom at the deepest one, to `out` (PNG)."""
     f = max(1, int(np.ceil(max(grid.shape) / PIXELS)))
     top = pool_extreme(grid.top, f, "min")
     dev = pool_extreme(diff, f, "abs")
@@ -87,9 +96,15 @@ def deviation_map(
     x0, y0 = grid.x0 - d / 2, grid.y0 - d / 2
     ext = (x0, x0 + top.shape[1] * f * d, y0, y0 + top.shape[0] * f * d)
     aspect = (ext[3] - ext[2]) / max(ext[1] - ext[0], 1e-9)
-    fig, (ax_z, ax_d) = plt.subplots(
-        1, 2, figsize=(12.5, max(3.6, 5.6 * aspect) + 0.9), dpi=DPI, constrained_layout=True
+    worst = _worst(findings)
+    fig, axes = plt.subplots(
+        1,
+        3 if worst is not None else 2,
+        figsize=(18.0 if worst is not None else 12.5, max(3.6, 5.6 * aspect) + 0.9),
+        dpi=DPI,
+        constrained_layout=True,
     )
+    ax_z, ax_d = axes[0], axes[1]
     im = ax_z.imshow(top, origin="lower", extent=ext, cmap="viridis", interpolation="nearest")
     fig.colorbar(im, ax=ax_z, label="height of the cut part Z (mm)", shrink=0.85)
     ax_z.set_title("cut part, top view")
@@ -114,10 +129,37 @@ def deviation_map(
         f"deviation from the target, tolerance −{gouge_tol_mm:g} / +{leftover_tol_mm:g} mm\n"
         f"{n_err} finding{'s' if n_err != 1 else ''}"
     )
-    for ax in (ax_z, ax_d):
+    shown = [ax_z, ax_d]
+    if worst is not None and worst.position is not None:
+        # the deepest finding at full resolution: a 0.2 mm gouge under three points is a few cells wide,
+        # less than a pixel of the whole-part map
+        ax_w = axes[2]
+        wx, wy = worst.position[0], worst.position[1]
+        half = max(ZOOM_HALF_MM, 20 * d)
+        i0, i1 = (int(np.floor((v - grid.x0) / d)) for v in (wx - half, wx + half))
+        j0, j1 = (int(np.floor((v - grid.y0) / d)) for v in (wy - half, wy + half))
+        i0, j0 = max(i0, 0), max(j0, 0)
+        i1, j1 = min(i1, grid.shape[1] - 1), min(j1, grid.shape[0] - 1)
+        win = diff[j0 : j1 + 1, i0 : i1 + 1]
+        zext = (x0 + i0 * d, x0 + (i1 + 1) * d, y0 + j0 * d, y0 + (j1 + 1) * d)
+        ax_w.imshow(
+            np.ma.masked_invalid(win),
+            origin="lower",
+            extent=zext,
+            cmap=cmap,
+            norm=BoundaryNorm(bounds, len(DEVIATION_RGB)),
+            interpolation="nearest",
+        )
+        ax_w.set_title(f"at the deepest finding, {2 * half:.0f} × {2 * half:.0f} mm, {d:g} mm cells")
+        shown.append(ax_w)
+    for ax in shown:
         ax.set_xlabel("X (mm, WCS)")
         ax.set_ylabel("Y (mm, WCS)")
         _mark(ax, findings)
+    if len(shown) == 3:
+        ax_w = shown[2]
+        ax_w.set_xlim(zext[0], zext[1])
+        ax_w.set_ylim(zext[2], zext[3])
     if title:
         fig.suptitle(title)
     out.parent.mkdir(parents=True, exist_ok=True)

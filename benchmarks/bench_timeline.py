@@ -26,7 +26,7 @@ CASES = (  # (name, program, setup, target, repeats)
     ("pocket", "pocket/pocket.mpf", "pocket/setup.toml", "pocket/target.stl", 3),
     ("pocket_gouge", "pocket/pocket_gouge.mpf", "pocket/setup.toml", "pocket/target.stl", 3),
     ("plate", "plate/plate.mpf", "plate/setup.toml", "plate/target.stl", 3),
-    ("surface", "surface/surface.mpf", "surface/setup.toml", "surface/target.stl", 1),
+    ("surface", "surface/surface.mpf", "surface/setup.toml", "surface/target.stl", 2),
 )
 
 

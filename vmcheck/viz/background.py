@@ -29,7 +29,7 @@ from vmcheck.errors import VmcheckError
 from vmcheck.removal.base import StockGrid, ToolPath
 from vmcheck.setup import Setup
 from vmcheck.types import AxisStream, Finding
-from vmcheck.viz.stock import StockSnapshot
+from vmcheck.viz.stock import StockSnapshot, final_part_view
 
 __all__ = ["BackgroundTimeline", "TimelineWriteError"]
 
@@ -131,6 +131,9 @@ class BackgroundTimeline:
         }
         if self._inline is not None:
             return self._inline.result(target=target, **end)
+        if final_grid is not None:
+            # pooled here: the child needs the display grid only, not a full-resolution copy through a pipe
+            end["final_grid"], end["deviation"] = final_part_view(final_grid, deviation)
         assert self._conn is not None and self._proc is not None, "start() first"
         # a trimesh with its caches does not pickle reliably; its arrays do
         end["target"] = (

@@ -17,7 +17,7 @@ import rerun as rr
 
 from vmcheck.removal.base import StockGrid
 from vmcheck.viz.colours import STOCK_RGB, deviation_rgb, hillshade
-from vmcheck.viz.stock import PART_CELLS, DisplayGrid, StockSnapshot, display_grid, height_mesh, pool_extreme
+from vmcheck.viz.stock import DisplayGrid, StockSnapshot, final_part_view, height_mesh
 
 __all__ = ["log_final_part", "log_snapshots"]
 
@@ -60,7 +60,7 @@ def log_snapshots(
 
 def log_final_part(
     rec: rr.RecordingStream,
-    grid: StockGrid,
+    grid: StockGrid | DisplayGrid,
     diff: npt.NDArray[np.float32] | None,
     *,
     gouge_tol_mm: float,
@@ -71,13 +71,13 @@ def log_final_part(
 ) -> None:
     """The cut part at `time_s` (the end), coloured by deviation band (uniform stock colour without one).
 
-    Hides the stock snapshots from then on (they show the same surface, uncoloured).
+    `grid` and `diff` are the remover's grid and `DeviationResult.diff`, or already pooled by
+    `final_part_view`. Hides the stock snapshots from then on (they show the same surface, uncoloured).
     """
-    shown = display_grid(grid, PART_CELLS)
-    f = round(shown.cell_mm / grid.cell_mm)
+    shown, diff = final_part_view(grid, diff) if isinstance(grid, StockGrid) else (grid, diff)
     mesh = height_mesh(shown)
     if diff is not None:
-        rgb = deviation_rgb(pool_extreme(diff, f, "abs"), gouge_tol_mm, leftover_tol_mm).reshape(-1, 3)
+        rgb = deviation_rgb(diff, gouge_tol_mm, leftover_tol_mm).reshape(-1, 3)
     else:
         rgb = np.broadcast_to(np.array(STOCK_RGB, np.uint8), (shown.top.size, 3))
     rec.set_time("machine_time", duration=time_s)

@@ -30,6 +30,7 @@ __all__ = [
     "StockSnapshot",
     "cut_with_snapshots",
     "display_grid",
+    "final_part_view",
     "height_mesh",
     "pool_extreme",
     "slice_path",
@@ -123,6 +124,15 @@ def display_grid(grid: StockGrid, cells: int = DISPLAY_CELLS, *, floor: F32 | No
         top=pool_extreme(grid.top, f, "min"),
         floor=pool_extreme(grid.floor, f, "min") if floor is None else floor,
     )
+
+
+def final_part_view(
+    grid: StockGrid, diff: npt.NDArray[np.float32] | None, cells: int = PART_CELLS
+) -> tuple[DisplayGrid, F32 | None]:
+    """The final part for display: `grid` min-pooled, `diff` (its signed deviation) pooled by magnitude."""
+    shown = display_grid(grid, cells)
+    f = _pool_factor(grid.shape, cells)
+    return shown, (pool_extreme(diff, f, "abs") if diff is not None else None)
 
 
 def slice_path(path: ToolPath, a: int, b: int) -> ToolPath:

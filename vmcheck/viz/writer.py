@@ -33,7 +33,7 @@ from vmcheck.viz.motion import (
 )
 from vmcheck.viz.part import log_final_part, log_snapshots
 from vmcheck.viz.scene import body_paths, log_scene, log_target
-from vmcheck.viz.stock import StockSnapshot
+from vmcheck.viz.stock import DisplayGrid, StockSnapshot
 
 __all__ = ["APPLICATION_ID", "TimelineStats", "TimelineWriter", "write_timeline"]
 
@@ -108,7 +108,7 @@ class TimelineWriter:
         self,
         findings: Sequence[Finding] = (),
         *,
-        final_grid: StockGrid | None = None,
+        final_grid: StockGrid | DisplayGrid | None = None,
         deviation: npt.NDArray[np.float32] | None = None,
         target: trimesh.Trimesh | None = None,
         gouge_tol_mm: float = 0.05,

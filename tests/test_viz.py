@@ -22,7 +22,8 @@ from hypothesis import strategies as st
 from PIL import Image
 
 from vmcheck.cli import EXIT_BAD_INPUT, EXIT_FINDINGS, EXIT_OK, run
-from vmcheck.machine import Kinematics
+from vmcheck.files import MemorySource
+from vmcheck.machine import Kinematics, load_machine, load_machine_text
 from vmcheck.nc.program import run_program
 from vmcheck.pipeline.view import view
 from vmcheck.removal.base import ToolPath
@@ -490,3 +491,87 @@ def test_bad_rerun_and_report_dir_paths_are_one_line_errors(
         assert run(base + extra) == EXIT_BAD_INPUT, extra
         err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
         assert len(err) == 1 and err[0].startswith("vmcheck: error: ") and words in err[0], err
+
+
+_JOINT = (
+    "rapid_mm_min = 20000.0\naccel_mm_s2 = 2000.0\njerk_mm_s3 = 20000.0\nstiffness_n_um = 10.0\nhome = 0.0\n"
+)
+# a slide whose frame is turned 90° about z, and a tilting cradle (rotary A about a pivot off its frame)
+TILT_MODEL = load_machine_text(
+    f"""
+name = "tilt"
+axes = ["X", "Z", "A"]
+tool_change_position = [0.0, 0.0, 0.0]
+[[body]]
+name = "base"
+role = "static"
+[[body]]
+name = "xs"
+parent = "base"
+role = "moving"
+rotation = {{ axis = [0.0, 0.0, 1.0], angle_deg = 90.0 }}
+[body.joint]
+axis = "X"
+direction = [0.0, -1.0, 0.0]
+travel = [-100.0, 100.0]
+{_JOINT}
+[[body]]
+name = "zs"
+parent = "xs"
+role = "spindle"
+origin = [0.0, 0.0, 300.0]
+tool_mount.origin = [0.0, 0.0, 0.0]
+tool_mount.axis = [0.0, 0.0, -1.0]
+[body.joint]
+axis = "Z"
+direction = [0.0, 0.0, 1.0]
+travel = [-200.0, 0.0]
+{_JOINT}
+[[body]]
+name = "cradle"
+parent = "base"
+role = "table"
+origin = [0.0, 0.0, 100.0]
+table_surface.height = 0.0
+table_surface.x = [-50.0, 50.0]
+table_surface.y = [-50.0, 50.0]
+[body.joint]
+axis = "A"
+direction = [1.0, 0.0, 0.0]
+travel = [-120.0, 120.0]
+pivot = [0.0, 0.0, -50.0]
+{_JOINT}
+""".encode(),
+    name="tilt.toml",
+    source=MemorySource({}),
+)
+
+
+@settings(max_examples=40, deadline=None)
+@given(data=st.data())
+def test_joint_poses_chain_to_the_kinematics(data: st.DataObject) -> None:
+    """The per-body transforms the recording logs, composed down the tree, are `Kinematics.body_poses`,
+    on the tilting 4-axis test machine (rotary joint with a pivot) and the dmp45v."""
+    from vmcheck.viz.motion import joint_poses
+
+    for model in (TILT_MODEL, load_machine("dmp45v")):
+        n = data.draw(st.integers(1, 4))
+        q = np.column_stack(
+            [
+                data.draw(st.lists(st.floats(lo, hi), min_size=n, max_size=n))
+                for lo, hi in zip(model.travel_min, model.travel_max, strict=True)
+            ]
+        )
+        local = joint_poses(model, q)
+        world: dict[str, np.ndarray] = {}
+        for b in model.bodies:
+            m = np.broadcast_to(np.asarray(b.origin), (n, 4, 4)).copy()
+            if b.name in local:
+                trans, mats = local[b.name]
+                m[:, :3, 3] = trans
+                if mats is not None:
+                    m[:, :3, :3] = mats
+            world[b.name] = m if b.parent is None else world[b.parent] @ m
+        want = Kinematics(model).body_poses(q)
+        for name, pose in want.items():
+            assert np.allclose(world[name], pose, atol=1e-9), name

@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 import rerun as rr
 
-from vmcheck.machine import JointKind, rotation_matrices
+from vmcheck.machine import JointKind, MachineModel, rotation_matrices
 from vmcheck.removal.base import ToolPath
 from vmcheck.setup import Setup
 from vmcheck.types import NO_TOOL, AxisStream, MotionMode
@@ -31,6 +31,7 @@ __all__ = [
     "PATH_ENTITIES",
     "PIECE_S",
     "display_samples",
+    "joint_poses",
     "log_joints",
     "log_path",
     "log_plots",
@@ -82,6 +83,28 @@ def time_columns(t_s: F64, line: npt.ArrayLike) -> list[rr.TimeColumn]:
     ]
 
 
+def joint_poses(machine: MachineModel, q: F64) -> dict[str, tuple[F64, F64 | None]]:
+    """Each jointed body's pose in its parent frame for (N, A) axis values `q` (machine axis order):
+    body → ((N, 3) translation, (N, 3, 3) rotation, or None for a slide, whose rotation is its origin's).
+
+    The composition of `vmcheck.machine.kinematics`: origin · joint(value), so chaining these down the
+    tree gives `Kinematics.body_poses` (tests/test_viz.py checks it on a tilting machine).
+    """
+    out: dict[str, tuple[F64, F64 | None]] = {}
+    for b in machine.bodies:
+        j = b.joint
+        if j is None:
+            continue
+        v = q[:, machine.axes.index(j.axis)]
+        r0, t0 = b.origin[:3, :3], b.origin[:3, 3]
+        if j.kind is JointKind.LINEAR:
+            out[b.name] = (t0 + np.outer(v, r0 @ j.direction), None)
+        else:
+            rot = rotation_matrices(j.direction, v)
+            out[b.name] = (t0 + (j.pivot_mm - rot @ j.pivot_mm) @ r0.T, np.matmul(r0, rot))
+    return out
+
+
 def log_joints(rec: rr.RecordingStream, setup: Setup, stream: AxisStream, idx: I64, tree: SceneTree) -> int:
     """Each jointed body's pose in its parent frame at the samples `idx`; returns the rows logged."""
     machine = setup.machine
@@ -89,29 +112,17 @@ def log_joints(rec: rr.RecordingStream, setup: Setup, stream: AxisStream, idx: I
     for a, name in enumerate(machine.axes):
         if name in stream.axes:  # a recording without some axis leaves it at 0
             q[:, a] = stream.positions[idx, stream.axes.index(name)]
-    t = stream_seconds(stream)[idx]
-    cols = time_columns(t, stream.line[idx])
-    rows = 0
-    for b in machine.bodies:
-        j = b.joint
-        if j is None:
-            continue
-        v = q[:, machine.axes.index(j.axis)]
-        r0, t0 = b.origin[:3, :3], b.origin[:3, 3]
-        entity = tree.bodies[b.name]
-        if j.kind is JointKind.LINEAR:
+    cols = time_columns(stream_seconds(stream)[idx], stream.line[idx])
+    for name, (trans, mats) in joint_poses(machine, q).items():
+        entity = tree.bodies[name]
+        if mats is None:
             # a slide's rotation never changes: log it once, and only the translation per sample
-            rec.log(entity, rr.Transform3D.from_fields(mat3x3=r0), static=True)
-            trans = t0 + np.outer(v, r0 @ j.direction)
+            rec.log(entity, rr.Transform3D.from_fields(mat3x3=machine.body(name).origin[:3, :3]), static=True)
             columns = rr.Transform3D.columns(translation=trans)
         else:
-            # origin · rotation about the pivot: the composition of vmcheck.machine.kinematics
-            rot = rotation_matrices(j.direction, v)
-            trans = t0 + (j.pivot_mm - rot @ j.pivot_mm) @ r0.T
-            columns = rr.Transform3D.columns(translation=trans, mat3x3=np.matmul(r0, rot).reshape(-1, 9))
+            columns = rr.Transform3D.columns(translation=trans, mat3x3=mats.reshape(-1, 9))
         rec.send_columns(entity, indexes=cols, columns=columns)
-        rows += v.shape[0]
-    return rows
+    return idx.shape[0]
 
 
 def log_tools(

@@ -122,6 +122,7 @@ def verify(
     leftover_tol = tolerance_mm if tolerance_mm is not None else thresholds.leftover_tolerance_mm
     resolution = resolution_mm or DEFAULT_RESOLUTION_MM
     stream = inp.stream
+    visuals = Visuals(rerun=rerun, stream=stream, setup=s)
     block = _block_text(inp.texts, stream.files)
     warnings = list(inp.warnings)
 
@@ -130,7 +131,6 @@ def verify(
     path = toolpath_from_stream(stream, s)
     timings["toolpath_s"] = time.perf_counter() - t
     deviation = None
-    visuals = Visuals(rerun=rerun, stream=stream, setup=s)
     checks = ["overtravel"]
     if s.stock is None:
         warnings.append("the setup has no [stock]: only the machine limits were checked")

@@ -43,8 +43,9 @@ REPORT_FILES = {
 class Visuals:
     """Collects what the pictures need while `verify` runs, and writes them.
 
-    With `rerun` set, the recording is started in the background right after the cut
-    (`vmcheck.viz.background`) and finished by `write_rerun`.
+    With `rerun` set, the recording starts in the background as soon as this is made (right after the
+    input is loaded, `vmcheck.viz.background`), gets the path and snapshots from `cut` and is finished
+    by `write_rerun`.
     """
 
     rerun: Path | None = None
@@ -55,27 +56,30 @@ class Visuals:
     remover: HeightfieldRemover | None = None
     seconds: dict[str, float] = field(default_factory=dict)
     _timeline: BackgroundTimeline | None = None
+    _motion_sent: bool = False
 
-    def cut(self, remover: HeightfieldRemover, path: ToolPath) -> CutReport:
-        """`remover.cut(path)`; with `rerun`, in slices with stock snapshots, then start the recording."""
-        self.remover = remover
+    def __post_init__(self) -> None:
         if self.rerun is None:
-            return remover.cut(path)
-        report, snaps = cut_with_snapshots(remover, path)
-        self.snapshots = list(snaps)
-        self._start(path)
-        return report
-
-    def _start(self, path: ToolPath) -> None:
-        assert self.rerun is not None and self.stream is not None and self.setup is not None
+            return
+        assert self.stream is not None and self.setup is not None
         out = self.rerun
         if out.suffix.lower() != ".rrd":
             raise UsageError(f"--rerun {out}: a Rerun recording is written as a .rrd file")
         _make_folder(out.parent, f"--rerun {out}")
-        t = time.perf_counter()
         self._timeline = BackgroundTimeline()
-        self._timeline.start(out, self.setup, self.stream, path, self.snapshots)
-        self.seconds["timeline_start_s"] = time.perf_counter() - t
+        self._timeline.start(out, self.setup, self.stream)
+        self._motion_sent = False
+
+    def cut(self, remover: HeightfieldRemover, path: ToolPath) -> CutReport:
+        """`remover.cut(path)`; with `rerun`, in slices with stock snapshots, which go to the recording."""
+        self.remover = remover
+        if self._timeline is None:
+            return remover.cut(path)
+        report, snaps = cut_with_snapshots(remover, path)
+        self.snapshots = list(snaps)
+        self._timeline.motion(path, self.snapshots)
+        self._motion_sent = True
+        return report
 
     def final_grid(self) -> StockGrid | None:
         return self.remover.stock_grid(copy=False) if self.remover is not None else None
@@ -90,9 +94,9 @@ class Visuals:
     ) -> float:
         """Finish the Rerun recording (started by `cut`, or here for a run without stock); returns the
         seconds verify waited for the writer (the snapshots and the start are part of the cut's time)."""
-        if self._timeline is None:
-            self._start(path)
-        assert self._timeline is not None
+        assert self._timeline is not None, "Visuals(rerun=...) starts the recording"
+        if not self._motion_sent:  # no stock: nothing was cut, the path still goes in
+            self._timeline.motion(path, [])
         t = time.perf_counter()
         self._timeline.finish(
             findings,

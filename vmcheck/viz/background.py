@@ -1,13 +1,14 @@
-"""Writing the recording beside the verification, in a forked child process, so it costs next to no wall time.
+"""Writing the recording beside the verification, in a forked child process, so it costs little wall time.
 
-Importing rerun takes about a second and logging the motion a few tenths; `verify` meanwhile still has
-the stock checks, the deviation (seconds on a real part) and the reports to do. Forked right after the
-cut, the child inherits the stream, the setup, the tool path and the snapshots (nothing is pickled),
-imports rerun and logs the motion on the other core; the parent sends the end of the run (findings,
-final stock, deviation, target) through a pipe when it has them and waits for the file to be closed.
+Importing rerun takes about a second and logging a few tenths; `verify` meanwhile interprets or reads
+the input's tool path, cuts the stock, computes the deviation (seconds on a real part) and writes the
+reports. So the child is forked as soon as the input is loaded: it inherits the setup and the axis stream
+(nothing is pickled), imports rerun and logs the scene on the other core, then logs the motion when the
+parent sends the tool path and the stock snapshots after the cut, and the end of the run (findings, final
+part, target) when the parent has them; the parent then waits for the file to be closed.
 
-Where `fork` does not exist (Windows, some macOS setups) or is refused, the same two steps run in-process.
-The parent never imports rerun: forking a process that runs rerun's own threads would not be safe.
+Where `fork` does not exist (Windows, some macOS setups) the same steps run in-process. The parent never
+imports rerun: forking a process that runs rerun's own threads would not be safe.
 """
 
 from __future__ import annotations
@@ -38,14 +39,7 @@ class TimelineWriteError(VmcheckError):
     """Writing the Rerun recording failed (an unwritable path, a full disk)."""
 
 
-def _child(
-    conn: Connection,
-    out: Path,
-    setup: Setup,
-    stream: AxisStream,
-    path: ToolPath,
-    snapshots: Sequence[StockSnapshot],
-) -> None:
+def _child(conn: Connection, out: Path, setup: Setup, stream: AxisStream) -> None:
     try:
         # rerun's own log lines (a warning when a failed file sink drops its data) would break the CLI's
         # one-line errors: the child's failures go back through the pipe instead
@@ -53,35 +47,37 @@ def _child(
         from vmcheck.viz.writer import TimelineWriter
 
         writer = TimelineWriter(out, setup)
-        writer.motion(stream, path, snapshots)
+        motion: dict[str, Any] = conn.recv()
+        writer.motion(stream, motion["path"], motion["snapshots"])
         end: dict[str, Any] = conn.recv()
         target = end.pop("target")
         mesh = trimesh.Trimesh(target[0], target[1], process=False) if target is not None else None
         stats = writer.result(target=mesh, **end)
         conn.send(("ok", stats))
     except BaseException as e:  # everything goes back to the parent, which raises it
-        conn.send(("error", f"{type(e).__name__}: {e}", traceback.format_exc()))
+        with contextlib.suppress(OSError):
+            conn.send(("error", f"{type(e).__name__}: {e}", traceback.format_exc()))
     finally:
         conn.close()
         os._exit(0)  # no atexit handlers, no flushing of the parent's inherited buffers
 
 
 class BackgroundTimeline:
-    """`TimelineWriter` in a forked child: `start` after the cut, `finish` at the end of the run."""
+    """`TimelineWriter` in a forked child: `start` after loading, `motion` after the cut, then `finish`."""
 
     def __init__(self) -> None:
         self._conn: Connection | None = None
         self._proc: Any = None
         self._inline: Any = None  # a TimelineWriter when running in-process
+        self._stream: AxisStream | None = None
 
-    def start(
-        self, out: Path, setup: Setup, stream: AxisStream, path: ToolPath, snapshots: Sequence[StockSnapshot]
-    ) -> None:
+    def start(self, out: Path, setup: Setup, stream: AxisStream) -> None:
         """Begin the recording: in a child when `fork` is available, else right here."""
+        self._stream = stream
         if "fork" in mp.get_all_start_methods():
             ctx = mp.get_context("fork")
             parent, child = ctx.Pipe()
-            proc = ctx.Process(target=_child, args=(child, out, setup, stream, path, snapshots), daemon=True)
+            proc = ctx.Process(target=_child, args=(child, out, setup, stream), daemon=True)
             proc.start()
             child.close()
             self._conn, self._proc = parent, proc
@@ -89,7 +85,19 @@ class BackgroundTimeline:
         from vmcheck.viz.writer import TimelineWriter
 
         self._inline = TimelineWriter(out, setup)
-        self._inline.motion(stream, path, snapshots)
+
+    def _send(self, message: dict[str, Any]) -> None:
+        assert self._conn is not None, "start() first"
+        with contextlib.suppress(BrokenPipeError, OSError):
+            self._conn.send(message)  # if the child gave up early, its reason is waiting in the pipe
+
+    def motion(self, path: ToolPath, snapshots: Sequence[StockSnapshot]) -> None:
+        """The tool path and the stock snapshots (the machine's motion comes from the stream)."""
+        if self._inline is not None:
+            assert self._stream is not None
+            self._inline.motion(self._stream, path, snapshots)
+            return
+        self._send({"path": path, "snapshots": list(snapshots)})
 
     def abort(self) -> None:
         """Stop the child (if any) without finishing the file: for a run that failed midway."""
@@ -131,17 +139,16 @@ class BackgroundTimeline:
         }
         if self._inline is not None:
             return self._inline.result(target=target, **end)
+        assert self._conn is not None and self._proc is not None, "start() first"
         if final_grid is not None:
             # pooled here: the child needs the display grid only, not a full-resolution copy through a pipe
             end["final_grid"], end["deviation"] = final_part_view(final_grid, deviation)
-        assert self._conn is not None and self._proc is not None, "start() first"
         # a trimesh with its caches does not pickle reliably; its arrays do
         end["target"] = (
             (np.asarray(target.vertices), np.asarray(target.faces)) if target is not None else None
         )
         try:
-            with contextlib.suppress(BrokenPipeError, OSError):
-                self._conn.send(end)  # if the child gave up early, its reason is waiting in the pipe
+            self._send(end)
             reply = self._conn.recv()
         except (EOFError, OSError) as e:
             raise TimelineWriteError(f"the Rerun recording writer stopped: {e}") from e

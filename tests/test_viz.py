@@ -486,6 +486,8 @@ def test_bad_rerun_and_report_dir_paths_are_one_line_errors(
         (["--rerun", str(tmp_path / "dir.rrd")], "could not write the Rerun recording"),
         (["--report-dir", str(tmp_path / "file")], "is not a folder"),
         (["--report-dir", str(tmp_path / "file" / "sub")], "cannot create the folder"),
+        # bad input after the writer started: the error, and no writer process left waiting
+        (["--rerun", str(tmp_path / "ok.rrd"), "--target", str(tmp_path / "missing.stl")], "missing.stl"),
     ):
         capsys.readouterr()
         assert run(base + extra) == EXIT_BAD_INPUT, extra

@@ -1,9 +1,10 @@
 """What moves: the machine's joints, the tool in the spindle, the tool path, and the plotted channels.
 
-All of it goes in with `send_columns`, one call per entity, never a Python loop over samples. Joint
-transforms, the tool tip and the plots are decimated to `DISPLAY_HZ` (a viewer shows no more, and a 20-min
-program at 250 Hz would otherwise be 300,000 rows per entity); every tool change sample is kept so the tool
-swaps on its exact frame. The tool path keeps its full resolution: it is drawn from the `ToolPath`
+All of it goes in with `send_columns`, one call per entity, never a Python loop over samples (the tools
+are logged once per tool change). Joint transforms and the axis plots are decimated to `DISPLAY_HZ` (a
+viewer shows no more, and a 20-min program at 250 Hz would otherwise be 300,000 rows per entity); every
+tool change sample is kept so the tool swaps on its exact frame; feed and spindle speed keep only the
+ends of their constant runs. The tool path keeps its full resolution: it is drawn from the `ToolPath`
 segments (arcs tessellated at `ARC_STEP_DEG`), one strip per run of one motion mode, cut into pieces of at
 most `PIECE_S` machine seconds logged at their start time, so the path grows behind the tool as the time
 cursor moves (the blueprint shows the path entities with an accumulating time range).

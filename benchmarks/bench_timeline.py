@@ -1,17 +1,29 @@
 """Timeline benchmark: what `verify --rerun` costs on the reference parts, against `verify` alone.
 
-For each reference part the same verification runs without and with `--rerun` in this process (after a
-warm-up run that loads numba's cache), best of `REPEATS`; the cost is the extra wall time with the
-recording, as a share of the time without. The recording is written by a forked child beside the
-deviation and the reports (vmcheck.viz.background), so the share is what the user waits for, not the
-CPU the child used. Goals (issue 7): the share stays under 20 % and the file under `GOAL_MB` on every part.
+For each reference part the same verification runs without and with `--rerun` in this process, after a
+warm-up run (numba's cache, the target loader), interleaved and best of `repeats`. Printed per part:
 
-    python benchmarks/bench_timeline.py            # pocket, plate and the 20-minute surface
+- wall: verify's wall time without and with the recording, and the extra as a share of the time without:
+  what the user waits for. The recording is written by a forked child beside the tool path, the cut and
+  the deviation (vmcheck.viz.background), so on a machine with a free core this is the cost that matters.
+- cpu: the verify process's own CPU time without and with (slicing the cut, the snapshots, the fork, the
+  pipe), as a share; and the child's CPU (importing rerun, about 1 s, and logging), which a free core
+  absorbs.
+- the file size.
+
+Goals (issue 7), on every part: the verify process's extra CPU under 20 % (it does not depend on what else
+the machine runs), the wall share under 20 % when the machine has a core to spare (load average below the
+core count; on a busier machine the wall figures are printed but not judged: they measure the neighbours),
+and the file under `GOAL_MB`.
+
+    python benchmarks/bench_timeline.py            # pocket, pocket_gouge, plate and the 20-minute surface
     python benchmarks/bench_timeline.py --quick    # without the surface
 """
 
 from __future__ import annotations
 
+import os
+import resource
 import sys
 import tempfile
 import time
@@ -30,35 +42,53 @@ CASES = (  # (name, program, setup, target, repeats)
 )
 
 
-def timed(program: Path, setup: Path, target: Path, rerun: Path | None) -> tuple[float, dict[str, float]]:
-    t = time.perf_counter()
-    result = verify(program, setup=setup, target=target, rerun=rerun)
-    return time.perf_counter() - t, result.timings_s
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def timed(program: Path, setup: Path, target: Path, rerun: Path | None) -> tuple[float, float, float]:
+    """(wall s, this process's CPU s, reaped children's CPU s) of one verification."""
+    w, c, k = time.perf_counter(), time.process_time(), _children_cpu()
+    verify(program, setup=setup, target=target, rerun=rerun)
+    return time.perf_counter() - w, time.process_time() - c, _children_cpu() - k
 
 
 def main() -> int:
     quick = "--quick" in sys.argv[1:]
     cases = [c for c in CASES if not (quick and c[0] == "surface")]
     timed(ROOT / "plate/plate.mpf", ROOT / "plate/setup.toml", ROOT / "plate/target.stl", None)  # warm-up
+    cores = os.cpu_count() or 1
     failed: list[str] = []
-    print(f"{'part':<14}{'verify s':>10}{'+rerun s':>10}{'share':>8}{'wait s':>8}{'file MB':>9}  goal")
+    print(
+        f"{'part':<13}{'wall s':>7}{'+rerun':>8}{'share':>7}{'cpu s':>8}{'+rerun':>8}{'share':>7}"
+        f"{'child cpu':>10}{'file MB':>9}{'load':>6}  goal"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         for name, prog, setup, target, repeats in cases:
             args = (ROOT / prog, ROOT / setup, ROOT / target)
             out = Path(tmp) / f"{name}.rrd"
-            base, with_rr, wait = float("inf"), float("inf"), 0.0
+            base = [float("inf")] * 2
+            with_rr = [float("inf")] * 3
             for _ in range(repeats):  # interleaved, so a busy moment of the machine hits both
-                base = min(base, timed(*args, None)[0])
-                t, stages = timed(*args, out)
-                if t < with_rr:
-                    with_rr, wait = t, stages.get("timeline_s", 0.0)
-            share = (with_rr - base) / base
+                b = timed(*args, None)
+                base = [min(base[0], b[0]), min(base[1], b[1])]
+                r = timed(*args, out)
+                with_rr = [min(x, y) for x, y in zip(with_rr, r, strict=True)]
+            load = os.getloadavg()[0]
+            wall_share = (with_rr[0] - base[0]) / base[0]
+            cpu_share = (with_rr[1] - base[1]) / base[1]
             mb = out.stat().st_size / 1e6
-            ok = share < GOAL_SHARE and mb < GOAL_MB
+            judge_wall = load < cores
+            ok = cpu_share < GOAL_SHARE and mb < GOAL_MB and (wall_share < GOAL_SHARE or not judge_wall)
             if not ok:
                 failed.append(name)
-            print(f"{name:<14}{base:>10.2f}{with_rr:>10.2f}{share:>7.1%}{wait:>8.2f}{mb:>9.2f}  "
-                  f"{'ok' if ok else 'MISSED'} (< {GOAL_SHARE:.0%}, < {GOAL_MB:g} MB)")
+            note = "" if judge_wall else f", wall not judged: load {load:.1f} on {cores} cores"
+            print(
+                f"{name:<13}{base[0]:>7.2f}{with_rr[0]:>8.2f}{wall_share:>7.1%}{base[1]:>8.2f}{with_rr[1]:>8.2f}"
+                f"{cpu_share:>7.1%}{with_rr[2]:>10.2f}{mb:>9.2f}{load:>6.1f}  {'ok' if ok else 'MISSED'}"
+                f" (< {GOAL_SHARE:.0%}, < {GOAL_MB:g} MB{note})"
+            )
     if failed:
         print(f"goal missed: {', '.join(failed)}")
         return 1

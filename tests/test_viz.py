@@ -577,3 +577,17 @@ def test_joint_poses_chain_to_the_kinematics(data: st.DataObject) -> None:
         want = Kinematics(model).body_poses(q)
         for name, pose in want.items():
             assert np.allclose(world[name], pose, atol=1e-9), name
+
+
+def test_blueprint_accumulates_the_path_and_the_markers(gouge_run: tuple[Path, Path]) -> None:
+    """Overrides name single entities in Rerun 0.41 (no subtrees): every path mode and the markers."""
+    rrd, _ = gouge_run
+    reader = rr.chunk.RrdReader(rrd)
+    paths = {c.entity_path for c in reader.stream(store=reader.blueprints()[0]).to_chunks()}
+    overridden = {
+        p.split("/overrides", 1)[1].removesuffix("/visualizers") for p in paths if "/overrides/" in p
+    }
+    want = {f"{WCS}/path/{m}" for m in ("rapid", "feed", "arc", "other")} | {f"{WCS}/findings"}
+    assert overridden == want
+    views = {p.split("/")[2] for p in paths if p.startswith("/view/") and "/overrides/" in p}
+    assert len(views) == 2  # the part and the machine views

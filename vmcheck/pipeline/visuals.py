@@ -1,0 +1,161 @@
+"""What `verify --rerun` and `--report-dir` add to a run: stock snapshots while cutting, the Rerun
+recording, and the report directory (report.json, junit.xml, summary.md, PNG pictures).
+
+`verify` holds one `Visuals` per run and calls it at three points (the cut, after the deviation, after
+the result), so the verification itself stays as it is; rerun and matplotlib are imported only when
+asked for, keeping a plain `verify` free of their import time (`vmcheck.viz.stock` needs neither).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import trimesh
+
+from vmcheck.checks.deviation import DeviationResult
+from vmcheck.errors import UsageError
+from vmcheck.removal.base import CutReport, StockGrid, ToolPath
+from vmcheck.removal.heightfield import HeightfieldRemover
+from vmcheck.report.json_report import write_json
+from vmcheck.report.junit import write_junit
+from vmcheck.report.markdown import write_markdown
+from vmcheck.report.model import VerifyResult
+from vmcheck.setup import Setup
+from vmcheck.types import AxisStream, Finding
+from vmcheck.viz.background import BackgroundTimeline
+from vmcheck.viz.stock import StockSnapshot, cut_with_snapshots
+
+__all__ = ["REPORT_FILES", "Visuals"]
+
+REPORT_FILES = {
+    "json": "report.json",
+    "junit": "junit.xml",
+    "summary": "summary.md",
+    "deviation": "deviation.png",
+    "motion": "motion.png",
+}
+"""The files of a report directory (deviation.png only when a target was compared)."""
+
+
+@dataclass
+class Visuals:
+    """Collects what the pictures need while `verify` runs, and writes them.
+
+    With `rerun` set, the recording starts in the background as soon as this is made (right after the
+    input is loaded, `vmcheck.viz.background`), gets the path and snapshots from `cut` and is finished
+    by `write_rerun`.
+    """
+
+    rerun: Path | None = None
+    stream: AxisStream | None = None
+    setup: Setup | None = None
+    target: trimesh.Trimesh | None = None
+    snapshots: list[StockSnapshot] = field(default_factory=list)
+    remover: HeightfieldRemover | None = None
+    seconds: dict[str, float] = field(default_factory=dict)
+    _timeline: BackgroundTimeline | None = None
+    _motion_sent: bool = False
+
+    def __post_init__(self) -> None:
+        if self.rerun is None:
+            return
+        assert self.stream is not None and self.setup is not None
+        out = self.rerun
+        if out.suffix.lower() != ".rrd":
+            raise UsageError(f"--rerun {out}: a Rerun recording is written as a .rrd file")
+        _make_folder(out.parent, f"--rerun {out}")
+        self._timeline = BackgroundTimeline()
+        self._timeline.start(out, self.setup, self.stream)
+        self._motion_sent = False
+
+    def cut(self, remover: HeightfieldRemover, path: ToolPath) -> CutReport:
+        """`remover.cut(path)`; with `rerun`, in slices with stock snapshots, which go to the recording."""
+        self.remover = remover
+        if self._timeline is None:
+            return remover.cut(path)
+        report, snaps = cut_with_snapshots(remover, path)
+        self.snapshots = list(snaps)
+        self._timeline.motion(path, self.snapshots)
+        self._motion_sent = True
+        return report
+
+    def final_grid(self) -> StockGrid | None:
+        return self.remover.stock_grid(copy=False) if self.remover is not None else None
+
+    def write_rerun(
+        self,
+        path: ToolPath,
+        findings: list[Finding],
+        deviation: DeviationResult | None,
+        gouge_tol_mm: float,
+        leftover_tol_mm: float,
+    ) -> float:
+        """Finish the Rerun recording (started by `cut`, or here for a run without stock); returns the
+        seconds verify waited for the writer (the snapshots and the start are part of the cut's time)."""
+        assert self._timeline is not None, "Visuals(rerun=...) starts the recording"
+        if not self._motion_sent:  # no stock: nothing was cut, the path still goes in
+            self._timeline.motion(path, [])
+        t = time.perf_counter()
+        self._timeline.finish(
+            findings,
+            final_grid=self.final_grid(),
+            deviation=deviation.diff if deviation is not None else None,
+            target=self.target,
+            gouge_tol_mm=gouge_tol_mm,
+            leftover_tol_mm=leftover_tol_mm,
+        )
+        self._timeline = None
+        return time.perf_counter() - t
+
+    def write_report_dir(
+        self,
+        folder: Path,
+        result: VerifyResult,
+        stream: AxisStream,
+        deviation: DeviationResult | None,
+        gouge_tol_mm: float,
+        leftover_tol_mm: float,
+    ) -> list[Path]:
+        """report.json, junit.xml, the pictures and summary.md (which shows them) in `folder`."""
+        from vmcheck.viz.pictures import deviation_map, motion_plot
+
+        if folder.exists() and not folder.is_dir():
+            raise UsageError(f"--report-dir {folder}: exists and is not a folder")
+        _make_folder(folder, f"--report-dir {folder}")
+        t = time.perf_counter()
+        written = [folder / REPORT_FILES["json"], folder / REPORT_FILES["junit"]]
+        write_json(result, written[0])
+        write_junit(result, written[1])
+        pictures: dict[str, str] = {}
+        grid = self.final_grid()
+        if deviation is not None and grid is not None:
+            deviation_map(
+                folder / REPORT_FILES["deviation"],
+                grid,
+                deviation.diff,
+                result.findings,
+                gouge_tol_mm=gouge_tol_mm,
+                leftover_tol_mm=leftover_tol_mm,
+                title=Path(result.input).name,
+            )
+            pictures["deviation"] = REPORT_FILES["deviation"]
+        motion_plot(folder / REPORT_FILES["motion"], stream, result.findings, title=Path(result.input).name)
+        pictures["motion"] = REPORT_FILES["motion"]
+        written += [folder / p for p in pictures.values()]
+        summary = folder / REPORT_FILES["summary"]
+        write_markdown(
+            result, summary, pictures=pictures, gouge_tol_mm=gouge_tol_mm, leftover_tol_mm=leftover_tol_mm
+        )
+        written.append(summary)
+        self.seconds["report_dir_s"] = time.perf_counter() - t
+        return written
+
+
+def _make_folder(folder: Path, option: str) -> None:
+    """Create `folder` (and its parents) or raise a one-line `UsageError` naming the option."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"{option}: cannot create the folder {folder}: {e.strerror or e}") from e

@@ -24,13 +24,16 @@ LAYER = {
     "recording": 5,
     "removal": 6,
     "checks": 6,
+    "collision": 6,  # design.md §2 puts collision among the checks; its own package for its engine
     "viz": 7,
     "report": 7,
     "pipeline": 8,
     "cli": 9,  # thin over pipeline, and nothing imports it
 }
 # checks read the removers' contract (removal/base.py): the layer shares its vocabulary, not its engines
-ALLOWED_SAME_LAYER = {("files", "errors"), ("config_file", "errors"), ("checks", "removal")}
+ALLOWED_SAME_LAYER = {
+    ("files", "errors"), ("config_file", "errors"), ("checks", "removal"), ("collision", "checks")
+}
 ONLY_IMPORTER = {"typer": "cli", "click": "cli", "rerun": "viz"}  # typer >= 0.29 bundles click
 
 

@@ -84,6 +84,7 @@ def detect_collisions(
         scene: a scene built already (`build_scene(setup, stream.tool_ids)`), else it is built here.
     """
     t_start = time.perf_counter()
+    stream = _in_machine_order(stream, setup)
     sc = scene if scene is not None else build_scene(setup, stream.tool_ids, work_offset=work_offset)
     clear = setup.verify.clearance_mm if clearance_mm is None else clearance_mm
     clear = float(clear) if clear else 0.0
@@ -131,6 +132,20 @@ def detect_collisions(
     stats.hulls = narrow.hulls
     stats.wall_s = time.perf_counter() - t_start
     return CollisionReport(findings, stats)
+
+
+def _in_machine_order(stream: AxisStream, setup: Setup) -> AxisStream:
+    """The stream with its position columns in the machine's axis order (missing axes stay at home)."""
+    axes = setup.machine.axes
+    if stream.axes == axes:
+        return stream
+    pos = np.tile(setup.machine.home, (len(stream), 1))
+    for i, a in enumerate(axes):
+        if a in stream.axes:
+            pos[:, i] = stream.positions[:, stream.axes.index(a)]
+    cols = {k: getattr(stream, k) for k in stream.column_dtypes() if k != "positions"}
+    return AxisStream(axes=axes, positions=pos, tool_ids=stream.tool_ids, files=stream.files, arcs=stream.arcs,
+                      **cols)
 
 
 def _narrow_move(

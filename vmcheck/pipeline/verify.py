@@ -19,6 +19,7 @@ from vmcheck.checks.deviation import compare
 from vmcheck.checks.limits import overtravel_findings
 from vmcheck.checks.stock_checks import stock_findings
 from vmcheck.checks.target import load_target
+from vmcheck.collision import detect_collisions
 from vmcheck.errors import UsageError
 from vmcheck.nc.program import run_program
 from vmcheck.pipeline.outputs import refuse_inputs_as_output
@@ -124,8 +125,13 @@ def verify(
     timings["toolpath_s"] = time.perf_counter() - t
     deviation = None
     checks = ["overtravel"]
+    t = time.perf_counter()
+    findings += detect_collisions(stream, s, block_text=block).findings
+    checks += ["fixture_collision", "machine_collision", "holder_collision", "shank_collision"]
+    checks += ["near_miss"] if thresholds.clearance_mm else []
+    timings["collision_s"] = time.perf_counter() - t
     if s.stock is None:
-        warnings.append("the setup has no [stock]: only the machine limits were checked")
+        warnings.append("the setup has no [stock]: only the machine limits and collisions were checked")
         if target is not None:
             warnings.append("--target ignored: without a stock there is nothing to compare")
     else:

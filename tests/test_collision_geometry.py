@@ -205,3 +205,52 @@ def test_a_faceless_convex_answers_like_the_hull_with_faces(
     assert fcl.collide(with_faces, box, req, fcl.CollisionResult()) == fcl.collide(
         faceless, box, req, fcl.CollisionResult()
     )
+
+
+@settings(max_examples=40, deadline=None)
+@given(d=vec, angle=unit_angle, radius=st.floats(0.5, 60.0), length=st.floats(1.0, 100.0), box=st.booleans())
+def test_the_pruned_swept_hull_is_the_full_hull(
+    d: tuple[float, float, float], angle: float, radius: float, length: float, box: bool
+) -> None:
+    from vmcheck.collision.sweep import swept_hull
+
+    if box:
+        h = np.array([radius, length / 2, radius / 2 + 1])
+        solid = box_solid("b", Category.MACHINE, "b", np.eye(4), -h, h, 0.01)
+    else:
+        solid = cylinder_solid("c", Category.HOLDER, "b", np.eye(4), radius, length, 0.01)
+    rot = rotation_matrix(np.array([0.3, -1.0, 2.0]), angle)
+    r0, r1 = _pose(rot, np.zeros(3)), _pose(rot, np.array(d))
+    full = ConvexHull(np.vstack([placed(solid, r0), placed(solid, r1)]))
+    # what swept_hull hands to fcl: the vertices whose normal cones face against / along the move
+    a, b = placed(solid, r0), placed(solid, r1)
+    dd = rot.T @ np.array(d)
+    assert solid.cones is not None
+    along = solid.cones @ dd
+    eps = 1e-9 * float(np.linalg.norm(dd))
+    pruned = np.vstack([a[along.min(axis=1) <= eps], b[along.max(axis=1) >= -eps]])
+    if np.linalg.norm(dd) > 1e-3:
+        assert math.isclose(ConvexHull(pruned).volume, full.volume, rel_tol=1e-9)
+    assert swept_hull(solid, r0, r1) is not None
+
+
+@settings(max_examples=30, deadline=None)
+@given(d=vec, kind=st.sampled_from(["flat", "ball", "bull", "drill", "chamfer"]), dia=st.floats(2.0, 20.0))
+def test_the_pruned_flute_sweep_is_the_full_hull(d: tuple[float, float, float], kind: str, dia: float) -> None:
+    from vmcheck.collision.scene import tool_solids
+    from vmcheck.tooling import make_tool
+
+    extra = {"corner_radius_mm": dia / 4} if kind == "bull" else {}
+    tool = make_tool(type=kind, diameter_mm=dia, flute_length_mm=3 * dia, length_mm=4 * dia, number=1,
+                     **extra)  # type: ignore[arg-type]
+    flute = tool_solids(tool, 0, "spindle", np.eye(4), 0.01)[0]
+    assert flute.cones is not None and flute.cones.shape[0] == flute.vertices.shape[0]
+    assert flute.eroded.shape == flute.vertices.shape
+    dd = np.array(d)
+    a, b = flute.vertices, flute.vertices + dd
+    along = flute.cones @ dd
+    eps = 1e-9 * float(np.linalg.norm(dd))
+    pruned = np.vstack([a[along.min(axis=1) <= eps], b[along.max(axis=1) >= -eps]])
+    full = ConvexHull(np.vstack([a, b]))
+    if np.linalg.norm(dd) > 1e-3:
+        assert math.isclose(ConvexHull(pruned).volume, full.volume, rel_tol=1e-9)

@@ -18,7 +18,7 @@ from vmcheck.checks.stock_checks import BlockText
 from vmcheck.collision.contact import Narrow
 from vmcheck.collision.findings import Hit, episode_findings
 from vmcheck.collision.scene import GroupPair, Scene, build_scene
-from vmcheck.collision.sweep import Moves, cull, moves_from_stream, rotary_columns
+from vmcheck.collision.sweep import Moves, SweptTranslation, cull, moves_from_stream, rotary_columns
 from vmcheck.setup import Setup
 from vmcheck.types import AxisStream, Finding
 
@@ -104,9 +104,8 @@ def detect_collisions(
         tools = move_tool[c0:c1]
         for p, pair in enumerate(sc.pairs):
             rel0, rel1 = sc.relative(poses0, pair), sc.relative(poses1, pair)
-            rot = rel0[:1, :3, :3]
-            fixed = bool(np.array_equal(rel0[:, :3, :3], np.broadcast_to(rot, rel0[:, :3, :3].shape))
-                         and np.array_equal(rel1[:, :3, :3], np.broadcast_to(rot, rel1[:, :3, :3].shape)))
+            fixed = not rotary or _fixed_rotation(rel0, rel1)
+            sweep = SweptTranslation(rel0, rel1) if fixed else None
             lo, hi = bounds[p]
             for s, solid in enumerate(pair.solids):
                 checks = pair.checks[s]
@@ -115,7 +114,12 @@ def detect_collisions(
                     continue
                 near = clear if any(pair.obstacles[j].is_setup for j in checks) else 0.0
                 margin = near + sc.chord_tol_mm
-                touch = np.any(cull(solid, rel0, rel1, lo[checks], hi[checks], margin, fixed_rotation=fixed), axis=1)
+                if sweep is not None:
+                    touch = sweep.touching(solid, lo[checks], hi[checks], margin)
+                else:
+                    touch = np.any(cull(solid, rel0, rel1, lo[checks], hi[checks], margin), axis=1)
+                if touch is None:
+                    continue
                 if active is not None:
                     touch &= active
                 cand = np.flatnonzero(touch)
@@ -132,6 +136,12 @@ def detect_collisions(
     stats.hulls = narrow.hulls
     stats.wall_s = time.perf_counter() - t_start
     return CollisionReport(findings, stats)
+
+
+def _fixed_rotation(rel0: F64, rel1: F64) -> bool:
+    rot = rel0[:1, :3, :3]
+    return bool(np.array_equal(rel0[:, :3, :3], np.broadcast_to(rot, rel0[:, :3, :3].shape))
+                and np.array_equal(rel1[:, :3, :3], np.broadcast_to(rot, rel1[:, :3, :3].shape)))
 
 
 def _in_machine_order(stream: AxisStream, setup: Setup) -> AxisStream:

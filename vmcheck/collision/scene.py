@@ -143,6 +143,7 @@ class Solid:
     tool: int = -1
     parent: str | None = None
     is_mesh: bool = False
+    cones: F64 | None = None  # (V, G, 3) generators of each vertex's normal cone (boxes, cylinders)
 
     @property
     def is_tool(self) -> bool:
@@ -175,7 +176,18 @@ def box_solid(name: str, cat: Category, body: str, pose: F64, lo: F64, hi: F64, 
         name=name, category=cat, body=body, pose=p, vertices=corners * half, eroded=corners * eh,
         geometry=fcl.Box(*(2 * half)), eroded_geometry=fcl.Box(*(2 * eh)),
         bound=("box", float(half[0]), float(half[1]), float(half[2])), bound_centre=np.zeros(3),
+        cones=np.einsum("vi,ij->vij", corners, np.eye(3)),
     )
+
+
+def _ring_cones(sides: int, cap: float) -> F64:
+    """(sides, 3, 3) normal-cone generators of a ring's vertices: both side faces and the cap (±z)."""
+    a = np.arange(sides) * (2 * math.pi / sides)
+    out = np.zeros((sides, 3, 3))
+    for k, off in enumerate((-math.pi / sides, math.pi / sides)):
+        out[:, k, 0], out[:, k, 1] = np.cos(a + off), np.sin(a + off)
+    out[:, 2, 2] = cap
+    return out
 
 
 def cylinder_solid(
@@ -191,6 +203,7 @@ def cylinder_solid(
         name=name, category=cat, body=body, pose=pose, vertices=verts, eroded=eroded,
         geometry=fcl.Cylinder(radius, length), eroded_geometry=fcl.Cylinder(er, 2 * eh),
         bound=("cylinder", radius, h, 0.0), bound_centre=np.zeros(3),
+        cones=np.concatenate([_ring_cones(n, -1.0), _ring_cones(n, 1.0)]),
     )
 
 
@@ -204,6 +217,33 @@ def _mesh_solid(name: str, cat: Category, body: str, pose: F64, mesh: trimesh.Tr
         bound=("box", float(half[0]), float(half[1]), float(half[2])), bound_centre=(lo + hi) / 2,
         is_mesh=True,
     )
+
+
+def _flute_cones(r: F64, h: F64, sides: int) -> F64:
+    """(1 + J·sides, 4, 3) normal-cone generators of a revolved profile's vertices (tip point, then rings).
+
+    A ring vertex touches the band faces below and above it on both sides; a band between rings
+    (r1, h1) and (r2, h2) at azimuth φ has the outward normal (dh·cos φ, dh·sin φ, −dr), the top ring's
+    upper faces are the cap (+z). The tip gets ±z, so it is always kept (keeping extra points is safe).
+    """
+    a = np.arange(sides) * (2 * math.pi / sides)
+    out = [np.tile(np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, 0.0, 1.0]]), (1, 1, 1))]
+    for j in range(1, r.shape[0]):
+        g = np.zeros((sides, 4, 3))
+        bands = [(r[j - 1], h[j - 1], r[j], h[j])]
+        bands.append((r[j], h[j], r[j + 1], h[j + 1]) if j + 1 < r.shape[0] else None)  # type: ignore[arg-type]
+        for b, band in enumerate(bands):
+            for k, off in enumerate((-math.pi / sides, math.pi / sides)):
+                if band is None:
+                    g[:, 2 * b + k] = (0.0, 0.0, 1.0)
+                    continue
+                dr, dh = band[2] - band[0], band[3] - band[1]
+                norm = math.hypot(dr, dh) or 1.0
+                g[:, 2 * b + k, 0] = dh / norm * np.cos(a + off)
+                g[:, 2 * b + k, 1] = dh / norm * np.sin(a + off)
+                g[:, 2 * b + k, 2] = -dr / norm
+        out.append(g)
+    return np.concatenate(out)
 
 
 def _flute_solid(tool: Tool, index: int, body: str, mount: F64, tol: float) -> Solid:
@@ -222,18 +262,21 @@ def _flute_solid(tool: Tool, index: int, body: str, mount: F64, tol: float) -> S
         r = np.array([0.0, radius])
     h = np.asarray(prof.height(r), dtype=np.float64)
     fl = float(tool.flute_length_mm)
-    rings = [_ring(ri, hi, n) if ri > 0 else np.array([[0.0, 0.0, hi]]) for ri, hi in zip(r, h, strict=True)]
-    verts = np.vstack([*rings, _ring(radius, fl, n)])
-    er = [_ring(max(ri - tol, 0.0), hi + tol, n) if ri > tol else np.array([[0.0, 0.0, hi + tol]])
-          for ri, hi in zip(r, h, strict=True)]
-    eroded = np.vstack([*er, _ring(max(radius - tol, 1e-6), fl - tol, n)])
+    rr, hh = np.append(r, radius), np.append(h, fl)  # profile rings (r[0] = 0: the tip), then the top
+    verts = np.vstack([np.zeros((1, 3))] + [_ring(ri, hi, n) for ri, hi in zip(rr[1:], hh[1:], strict=True)])
+    eroded = np.vstack(
+        [np.array([[0.0, 0.0, tol]])]
+        + [_ring(max(ri - tol, 1e-6), hi + (tol if j < len(rr) - 2 else -tol), n)
+           for j, (ri, hi) in enumerate(zip(rr[1:], hh[1:], strict=True))]
+    )
+    cones = _flute_cones(rr, hh, n)
     # tool frame (z up from the tip) → mount frame: the tip lies gauge_length below the mount origin
     pose = mount @ _pose(np.eye(3), np.array([0.0, 0.0, -tool.gauge_length_mm]))
     return Solid(
         name="flute", category=Category.FLUTE, body=body, pose=pose, vertices=verts, eroded=eroded,
         geometry=convex_geometry(verts), eroded_geometry=convex_geometry(eroded),
         bound=("cylinder", radius / math.cos(math.pi / n), fl / 2, 0.0),
-        bound_centre=np.array([0.0, 0.0, fl / 2]), tool=index,
+        bound_centre=np.array([0.0, 0.0, fl / 2]), tool=index, cones=cones,
     )
 
 

@@ -29,7 +29,7 @@ from vmcheck.collision.scene import Solid, convex_geometry
 from vmcheck.machine import JointKind
 from vmcheck.types import AxisStream
 
-__all__ = ["MAX_SPLIT", "Moves", "cull", "moves_from_stream", "swept_hull"]
+__all__ = ["MAX_SPLIT", "Moves", "SweptTranslation", "cull", "moves_from_stream", "swept_hull"]
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
@@ -209,11 +209,24 @@ def placed(solid: Solid, rel: F64, eroded: bool = True) -> F64:
 
 
 def swept_hull(solid: Solid, rel_a: F64, rel_b: F64, *, eroded: bool = True) -> fcl.CollisionObject:
-    """The convex hull of `solid` at two relative poses (4, 4), as an fcl object in the reference frame."""
-    pts = np.vstack([placed(solid, rel_a, eroded), placed(solid, rel_b, eroded)])
-    if np.allclose(rel_a, rel_b, rtol=0.0, atol=1e-12):
-        pts = pts[: pts.shape[0] // 2]
-    return fcl.CollisionObject(convex_geometry(pts), fcl.Transform())
+    """The convex hull of `solid` at two relative poses (4, 4), as an fcl object in the reference frame.
+
+    For a translation d (in the solid's frame) a vertex of the start copy can be a hull vertex only if some
+    direction of its normal cone points against d, and a vertex of the end copy only if one points along
+    d: for boxes and cylinders, whose cones are known, only those are handed to fcl (about half), which
+    halves the cost of building the fcl Convex (a Python loop over the points in python-fcl).
+    """
+    a, b = placed(solid, rel_a, eroded), placed(solid, rel_b, eroded)
+    ma, mb = rel_a @ solid.pose, rel_b @ solid.pose
+    if np.allclose(ma[:3, :3], mb[:3, :3], rtol=0.0, atol=1e-12):
+        d = ma[:3, :3].T @ (mb[:3, 3] - ma[:3, 3])
+        if not np.any(d):
+            return fcl.CollisionObject(convex_geometry(a), fcl.Transform())
+        if solid.cones is not None:
+            along = solid.cones @ d  # (V, G)
+            scale = 1e-9 * float(np.linalg.norm(d))
+            a, b = a[along.min(axis=1) <= scale], b[along.max(axis=1) >= -scale]
+    return fcl.CollisionObject(convex_geometry(np.vstack([a, b])), fcl.Transform())
 
 
 def cull(
@@ -248,3 +261,35 @@ def cull(
     out_lo -= margin_mm
     out_hi += margin_mm
     return np.all((out_lo[:, None, :] <= hi[None]) & (out_hi[:, None, :] >= lo[None]), axis=2)
+
+
+class SweptTranslation:
+    """Box culling for a chunk of moves whose relative poses share one rotation (a Cartesian chain).
+
+    A solid's box then only translates: its swept box over move i is the box at the origin shifted by
+    the min and max of the move's end translations, and over the whole chunk by their min and max over
+    all moves. The chunk-level test comes first, so a solid that stays clear of every obstacle box over
+    the whole chunk (the spindle head above the part, the flutes above the vise) costs O(1).
+    """
+
+    def __init__(self, rel0: F64, rel1: F64) -> None:
+        self.rot = rel0[0, :3, :3] if rel0.shape[0] else np.eye(3)
+        t0, t1 = rel0[:, :3, 3], rel1[:, :3, 3]
+        self.tmin = np.minimum(t0, t1)
+        self.tmax = np.maximum(t0, t1)
+        self.chunk_min = self.tmin.min(axis=0) if t0.shape[0] else np.zeros(3)
+        self.chunk_max = self.tmax.max(axis=0) if t0.shape[0] else np.zeros(3)
+
+    def touching(self, solid: Solid, lo: F64, hi: F64, margin_mm: float) -> B | None:
+        """(M,) moves whose swept box touches some obstacle box (O, 3); None when no move of the chunk can."""
+        vlo, vhi = solid.vertices.min(axis=0), solid.vertices.max(axis=0)
+        r = self.rot @ solid.pose[:3, :3]
+        centre = self.rot @ (solid.pose[:3, :3] @ ((vlo + vhi) / 2) + solid.pose[:3, 3])
+        ext = np.abs(r) @ ((vhi - vlo) / 2) + margin_mm
+        a, b = centre - ext, centre + ext
+        near = np.all((self.chunk_min + a <= hi) & (self.chunk_max + b >= lo), axis=1)
+        if not np.any(near):
+            return None
+        lo_n, hi_n = lo[near], hi[near]
+        box_lo, box_hi = self.tmin + a, self.tmax + b
+        return np.any(np.all((box_lo[:, None, :] <= hi_n[None]) & (box_hi[:, None, :] >= lo_n[None]), axis=2), axis=1)

@@ -80,12 +80,14 @@ def main() -> int:
         rtf = result.machining_time_s / collision_s
         base_rtf = result.machining_time_s / base_s
         print(f"{folder:10s}{result.machining_time_s:10.1f}s{len(stream):9d}{report.stats.moves:8d}"
-              f"{collision_s:8.2f}s{rtf:7.0f}×{share:6.0%} {base_s:8.2f}s{base_rtf:8.1f}×{rtf / base_rtf:7.0f}×")
+              f"{collision_s:8.2f}s{rtf:7.0f}×{share:6.0%} {base_s:8.2f}s{base_rtf:8.1f}×"
+              f"{rtf / base_rtf:7.0f}×")
         ok &= rtf >= GOAL_RTF
         near = detect_collisions(stream, setup, clearance_mm=25.0)
         dense.append((folder, near))
     print("\nwith clearance_mm = 25 (near-miss queries through fcl):")
-    print(f"{'case':10s}{'candidates':>11s}{'narrow':>8s}{'fcl calls':>10s}{'hulls':>7s}{'wall':>8s}{'calls/s':>10s}"
+    print(f"{'case':10s}{'candidates':>11s}{'narrow':>8s}{'fcl calls':>10s}{'hulls':>7s}{'wall':>8s}"
+          f"{'calls/s':>10s}"
           f"{'warnings':>9s}")
     for folder, near in dense:
         st = near.stats

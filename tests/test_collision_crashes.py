@@ -10,9 +10,9 @@ import math
 from pathlib import Path
 
 import pytest
-import vmcheck
 from collision_cases import G54, stream_through, write_setup
 
+import vmcheck
 from vmcheck.collision import detect_collisions
 from vmcheck.machine import bundled_machines
 from vmcheck.nc.program import run_program
@@ -50,7 +50,9 @@ def test_the_plate_crossed_by_an_interpreted_rapid(tmp_path: Path) -> None:
     prog.write_text("T1 D1\nM6\nG54 G0 X-100 Y40 Z50\nG0 Z-10\nG0 X200\nM30\n")
     run = run_program(prog, setup, ipo_s=0.004)
     errors = _errors(detect_collisions(run.stream, setup))
-    assert [(f.kind, f.line, f.bodies) for f in errors] == [(FindingKind.FIXTURE_COLLISION, 5, ("flute", "plate"))]
+    assert [(f.kind, f.line, f.bodies) for f in errors] == [
+        (FindingKind.FIXTURE_COLLISION, 5, ("flute", "plate"))
+    ]
     assert errors[0].position is not None
     assert math.dist(errors[0].position, (45.0, 40.0, -10.0)) <= 0.05
 

@@ -58,7 +58,9 @@ def test_polygons_stay_within_the_chord_tolerance(radius: float, tol: float) -> 
     assert radius / math.cos(math.pi / n) - radius <= tol or n == 256
 
 
-def _slab_toi(c0: np.ndarray, d: np.ndarray, half: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float | None:
+def _slab_toi(
+    c0: np.ndarray, d: np.ndarray, half: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> float | None:
     """First t in [0, 1] where the box centred at c0 + t·d (half extents) overlaps [lo, hi]; None if never."""
     t_in, t_out = 0.0, 1.0
     for i in range(3):
@@ -106,10 +108,14 @@ def test_bisection_finds_the_first_contact_within_its_tolerance(
 
 @settings(max_examples=30, deadline=None)
 @given(radius=st.floats(1.0, 300.0), sweep_deg=st.floats(1.0, 170.0), pitch=st.floats(-5.0, 5.0))
-def test_arc_steps_are_split_into_chords_within_the_tolerance(radius: float, sweep_deg: float, pitch: float) -> None:
+def test_arc_steps_are_split_into_chords_within_the_tolerance(
+    radius: float, sweep_deg: float, pitch: float
+) -> None:
     centre = np.array([100.0, 50.0, -20.0])
     a = np.radians([0.0, sweep_deg])
-    pts = np.column_stack([centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a), centre[2] + pitch * a])
+    pts = np.column_stack(
+        [centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a), centre[2] + pitch * a]
+    )
     from vmcheck.types import Arcs
 
     stream = AxisStream.from_positions(
@@ -175,7 +181,8 @@ def test_one_finding_per_episode(tmp_path: Path) -> None:
     pts = [(-30.0, 40.0, -42.0), (10.0, 40.0, -42.0), (20.0, 45.0, -42.0), (30.0, 40.0, -42.0),
            (-30.0, 40.0, -42.0), (-30.0, 40.0, 20.0), (50.0, 40.0, 20.0), (50.0, 40.0, -42.0)]
     stream = stream_through(pts, gauge_mm=100.0)
-    errors = [f for f in detect_collisions(stream, write_setup(tmp_path, body)).findings if f.severity == "error"]
+    report = detect_collisions(stream, write_setup(tmp_path, body))
+    errors = [f for f in report.findings if f.severity == Severity.ERROR]
     holder = [f for f in errors if f.kind is FindingKind.HOLDER_COLLISION]
     assert [f.line for f in holder] == [2, 8]
     # fcl's EPA on a cylinder primitive is approximate where it overlaps an edge: 2 mm within 0.2 mm
@@ -236,7 +243,9 @@ def test_the_pruned_swept_hull_is_the_full_hull(
 
 @settings(max_examples=30, deadline=None)
 @given(d=vec, kind=st.sampled_from(["flat", "ball", "bull", "drill", "chamfer"]), dia=st.floats(2.0, 20.0))
-def test_the_pruned_flute_sweep_is_the_full_hull(d: tuple[float, float, float], kind: str, dia: float) -> None:
+def test_the_pruned_flute_sweep_is_the_full_hull(
+    d: tuple[float, float, float], kind: str, dia: float
+) -> None:
     from vmcheck.collision.scene import tool_solids
     from vmcheck.tooling import make_tool
 
@@ -254,3 +263,15 @@ def test_the_pruned_flute_sweep_is_the_full_hull(d: tuple[float, float, float], 
     full = ConvexHull(np.vstack([a, b]))
     if np.linalg.norm(dd) > 1e-3:
         assert math.isclose(ConvexHull(pruned).volume, full.volume, rel_tol=1e-9)
+
+
+def test_the_approach_to_a_crash_is_not_a_near_miss(tmp_path: Path) -> None:
+    body = '[[fixtures]]\nname = "block"\nbox = { min = [-50.0, 46.0, -40.0], max = [50.0, 80.0, 10.0] }\n'
+    # line 2 passes 1 mm beside the block; lines 3-4 go round; line 5 comes to 1 mm, line 6 runs into it
+    stream = stream_through([(-100.0, 40.0, -10.0), (100.0, 40.0, -10.0), (100.0, 0.0, -10.0),
+                             (0.0, 0.0, -10.0), (0.0, 40.0, -10.0), (0.0, 50.0, -10.0)], gauge_mm=100.0)
+    report = detect_collisions(stream, write_setup(tmp_path, body, verify="clearance_mm = 2.0"))
+    kinds = [f.kind for f in report.findings]
+    assert FindingKind.FIXTURE_COLLISION in kinds
+    near = [f for f in report.findings if f.kind is FindingKind.NEAR_MISS and f.bodies == ("flute", "block")]
+    assert [f.line for f in near] == [2]  # the pass 3 mm beside the block, not the dive into it

@@ -7,4 +7,12 @@ See docs/collision.md for what is checked against what and the continuous guaran
 from vmcheck.collision.detect import CollisionReport, CollisionStats, detect_collisions
 from vmcheck.collision.scene import Category, Scene, Solid, build_scene
 
-__all__ = ["Category", "CollisionReport", "CollisionStats", "Scene", "Solid", "build_scene", "detect_collisions"]
+__all__ = [
+    "Category",
+    "CollisionReport",
+    "CollisionStats",
+    "Scene",
+    "Solid",
+    "build_scene",
+    "detect_collisions",
+]

@@ -147,7 +147,7 @@ class Narrow:
         return lo
 
     def depth(self, solid: Solid, rel: F64, obstacle: fcl.CollisionObject) -> float:
-        """Penetration depth of the exact solid at one pose into the obstacle (fcl's EPA), 0 when apart, mm."""
+        """Penetration depth of the exact solid at one pose into the obstacle (fcl's EPA), 0 if apart, mm."""
         self.calls += 1
         res = fcl.CollisionResult()
         obj = fcl.CollisionObject(solid.geometry, _transform(rel @ solid.pose))
@@ -157,7 +157,7 @@ class Narrow:
         return max((float(c.penetration_depth) for c in res.contacts), default=0.0)
 
     def clearance(self, solid: Solid, rel0: F64, rel1: F64, obstacle: fcl.CollisionObject) -> float:
-        """Smallest distance between the solid's swept hull (not eroded) and the obstacle over the move, mm."""
+        """Least distance between the solid's swept hull (not eroded) and the obstacle over the move, mm."""
         self.calls += 1
         hull = self._hull(solid, rel0, rel1, eroded=False)
         res = fcl.DistanceResult()

@@ -154,8 +154,9 @@ def _in_machine_order(stream: AxisStream, setup: Setup) -> AxisStream:
         if a in stream.axes:
             pos[:, i] = stream.positions[:, stream.axes.index(a)]
     cols = {k: getattr(stream, k) for k in stream.column_dtypes() if k != "positions"}
-    return AxisStream(axes=axes, positions=pos, tool_ids=stream.tool_ids, files=stream.files, arcs=stream.arcs,
-                      **cols)
+    return AxisStream(
+        axes=axes, positions=pos, tool_ids=stream.tool_ids, files=stream.files, arcs=stream.arcs, **cols
+    )
 
 
 def _narrow_move(

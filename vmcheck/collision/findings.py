@@ -6,7 +6,8 @@ tool-tip position (WCS) of the first contact, found by bisection in the episode'
 deepest penetration (fcl's EPA depth of the exact solids) sampled over the episode: densely over the
 contact interval of its first and last moves (a rapid through a thin plate touches only a few
 millimetres of a long move), at the ends and middle of the moves between. A near miss is a run of moves
-that pass closer than `[verify] clearance_mm` without touching; its finding gives the least distance.
+that pass closer than `[verify] clearance_mm` without touching; its finding gives the least distance. A
+near miss right before or after a collision of the same bodies is that collision's approach, not reported.
 """
 
 from __future__ import annotations
@@ -96,13 +97,23 @@ def episode_findings(
         kind = FindingKind.NEAR_MISS if h.distance_mm is not None else finding_kind(a, b)
         groups[(kind, body_pair(a, b))].append(h)
     out: list[Finding] = []
+    colliding: dict[tuple[str, str], set[int]] = defaultdict(set)
+    for (kind, bodies), group in groups.items():
+        if kind is not FindingKind.NEAR_MISS:
+            colliding[bodies].update(h.move for h in group)
     for (kind, bodies), group in groups.items():
         by_move: dict[int, list[Hit]] = defaultdict(list)
         for h in group:
             by_move[h.move].append(h)
         for first, last in _runs(list(by_move)):
             if kind is FindingKind.NEAR_MISS:
-                out.append(_near(scene, moves, stream, by_move, first, last, bodies, clearance_mm, block_text))
+                # the approach to (or retreat from) a collision of the same bodies is part of that crash
+                crash = colliding.get(bodies, set())
+                if first - 1 in crash or last + 1 in crash:
+                    continue
+                out.append(
+                    _near(scene, moves, stream, by_move, first, last, bodies, clearance_mm, block_text)
+                )
             else:
                 out.append(_collision(scene, moves, stream, narrow, by_move, first, last, kind, bodies,
                                       block_text))
@@ -166,7 +177,9 @@ def _near(
     scene: Scene, moves: Moves, stream: AxisStream, by_move: dict[int, list[Hit]], first: int, last: int,
     bodies: tuple[str, str], clearance_mm: float, block_text: BlockText | None,
 ) -> Finding:
-    d = min(h.distance_mm for m in range(first, last + 1) for h in by_move.get(m, []) if h.distance_mm is not None)
+    d = min(
+        h.distance_mm for m in range(first, last + 1) for h in by_move.get(m, []) if h.distance_mm is not None
+    )
     step = int(moves.step[first])
     t_s = moves.time_s(first, 0.0)
     tool = int(stream.tool[step])

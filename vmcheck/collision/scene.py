@@ -37,9 +37,9 @@ import trimesh
 from vmcheck.machine import Kinematics, MachineModel
 from vmcheck.machine.kinematics import frame_from_z, invert_rigid
 from vmcheck.machine.model import Box, Cylinder, MeshGeometry
-from vmcheck.setup import Setup
 from vmcheck.setup import Box as SetupBox
 from vmcheck.setup import MeshShape as SetupMesh
+from vmcheck.setup import Setup
 from vmcheck.tooling import Tool
 from vmcheck.types import FindingKind
 
@@ -227,7 +227,7 @@ def _flute_cones(r: F64, h: F64, sides: int) -> F64:
     upper faces are the cap (+z). The tip gets ±z, so it is always kept (keeping extra points is safe).
     """
     a = np.arange(sides) * (2 * math.pi / sides)
-    out = [np.tile(np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, 0.0, 1.0]]), (1, 1, 1))]
+    out = [np.array([[[0.0, 0.0, -1.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, 0.0, 1.0]]])]
     for j in range(1, r.shape[0]):
         g = np.zeros((sides, 4, 3))
         bands = [(r[j - 1], h[j - 1], r[j], h[j])]

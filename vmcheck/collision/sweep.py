@@ -117,7 +117,9 @@ def _rotate(v: F64, n: F64, angle: F64) -> F64:
     return v * c + np.cross(n, v) * s + n * (n * v).sum(1)[:, None] * (1 - c)
 
 
-def moves_from_stream(stream: AxisStream, *, chord_tol_mm: float, radius_mm: float, rotary: list[int]) -> Moves:
+def moves_from_stream(
+    stream: AxisStream, *, chord_tol_mm: float, radius_mm: float, rotary: list[int]
+) -> Moves:
     """The moves of `stream` (module docstring); standstill steps are left out (they sweep nothing).
 
     Args:
@@ -292,4 +294,5 @@ class SweptTranslation:
             return None
         lo_n, hi_n = lo[near], hi[near]
         box_lo, box_hi = self.tmin + a, self.tmax + b
-        return np.any(np.all((box_lo[:, None, :] <= hi_n[None]) & (box_hi[:, None, :] >= lo_n[None]), axis=2), axis=1)
+        overlap = (box_lo[:, None, :] <= hi_n[None]) & (box_hi[:, None, :] >= lo_n[None])
+        return np.asarray(np.any(np.all(overlap, axis=2), axis=1))

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 from collision_cases import G54, stream_through, write_setup
 
@@ -16,7 +17,7 @@ import vmcheck
 from vmcheck.collision import detect_collisions
 from vmcheck.machine import bundled_machines
 from vmcheck.nc.program import run_program
-from vmcheck.types import FindingKind, Severity
+from vmcheck.types import AxisStream, FindingKind, Severity
 
 GAUGE = 100.0  # EM10 of collision_cases: 40 mm stick-out + 60 mm holder
 
@@ -161,3 +162,42 @@ def test_no_false_positive_when_the_shank_is_exactly_as_wide_as_the_slot(tmp_pat
     result = verify(prog, setup=tmp_path / "setup.toml", resolution_mm=0.25)
     assert result.errors == [], [f.message for f in result.errors]
     assert "collision_s" in result.timings_s
+
+
+def _rotary_table_machine(folder: Path) -> None:
+    """The DMP 45 V with a rotary C table (about the table centre), written next to the setup."""
+    text = (Path(vmcheck.__file__).parent / "machines" / "dmp45v.toml").read_text()
+    text = text.replace('axes = ["X", "Y", "Z"]', 'axes = ["X", "Y", "Z", "C"]')
+    text = text.replace("tool_change_position = [0.0, 0.0, 0.0]", "tool_change_position = [0.0, 0.0, 0.0, 0.0]")
+    joint = (
+        'table_surface.y = [-250.0, 250.0]\njoint.axis = "C"\njoint.direction = [0.0, 0.0, 1.0]\n'
+        "joint.travel = [-360.0, 360.0]\njoint.home = 0.0\njoint.rapid_mm_min = 7200.0\n"
+        "joint.accel_mm_s2 = 2000.0\njoint.jerk_mm_s3 = 20000.0\njoint.stiffness_n_um = 20.0\n"
+    )
+    assert "table_surface.y = [-250.0, 250.0]\n" in text
+    (folder / "rotary.toml").write_text(text.replace("table_surface.y = [-250.0, 250.0]\n", joint))
+
+
+def test_a_rotary_table_turns_a_post_into_the_tool(tmp_path: Path) -> None:
+    _rotary_table_machine(tmp_path)
+    # WCS origin: table frame (0, -25, 200), so the C pivot (the table centre) is at WCS (0, 25); a post
+    # 100 mm from it along +x, the tool 100 mm from it along +y: turning C by +90° brings the post there
+    body = '[[fixtures]]\nname = "post"\nbox = { min = [95.0, 20.0, -200.0], max = [105.0, 30.0, -30.0] }\n'
+    setup = write_setup(tmp_path, body, machine="rotary.toml")
+    tip = np.array(G54) + np.array([0.0, 125.0, -50.0 + GAUGE])
+    pos = np.array([[*tip, 0.0], [*tip, 120.0]])
+    stream = AxisStream.from_positions(np.array([0, 12 * 10**9]), ("X", "Y", "Z", "C"), pos,
+                                       tool=np.zeros(2, np.int16), line=np.array([1, 2], np.int32),
+                                       tool_ids=("1",))
+    errors = _errors(detect_collisions(stream, setup))
+    assert [(f.kind, f.line, f.bodies) for f in errors] == [(FindingKind.FIXTURE_COLLISION, 2, ("flute", "post"))]
+    c_found = errors[0].time_s * 10.0  # 120° in 12 s
+    # analytic: relative to the table the tool centre turns to angle 90° − C at 100 mm from the pivot; the
+    # eroded flute (r 4.99) first reaches the post's square x 95..105, y −5..5 (pivot frame)
+    c = np.linspace(60.0, 90.0, 300_001)
+    a = np.radians(90.0 - c)
+    px, py = 100 * np.cos(a), 100 * np.sin(a)
+    dx = np.maximum(np.maximum(95.0 - px, px - 105.0), 0.0)
+    dy = np.maximum(np.maximum(-5.0 - py, py - 5.0), 0.0)
+    c_true = float(c[np.argmax(np.hypot(dx, dy) <= 4.99)])
+    assert abs(c_found - c_true) * math.pi / 180 * 100.0 <= 0.05, (c_found, c_true)

@@ -3,8 +3,8 @@
 For each reference program (reference_parts/*/, the good program with its setup) this runs the whole
 `verify` pipeline and reports the collision stage's wall time, its real-time factor (machining time ÷
 collision wall time; goal issue 6: ≥ 100×) and its share of the verify wall time. It then runs the same
-stream with `clearance_mm` = 25 mm, which sends many moves through fcl (every holder pass over the vise
-jaws becomes a near-miss query), to print fcl calls per second of the narrow phase.
+stream (its first `DENSE_SAMPLES`) with `clearance_mm` = 25 mm, which sends many moves through fcl (every
+pass near the vise jaws becomes a near-miss query), to print fcl calls per second of the narrow phase.
 
 Baseline, measured in the same run: discrete collision at every stream sample without culling, the
 textbook approach (pose every moving solid, query fcl's dynamic AABB tree of its obstacles), timed on a
@@ -31,6 +31,7 @@ GOAL_RTF = 100.0
 ROOT = Path(__file__).resolve().parents[1] / "reference_parts"
 CASES = [("pocket", "pocket.mpf"), ("plate", "plate.mpf"), ("surface", "surface.mpf")]
 BASELINE_SAMPLES = 4000
+DENSE_SAMPLES = 30000  # the near-miss run takes each stream's first samples (all of surface: 7 minutes)
 
 
 def baseline_s(stream: AxisStream, setup_path: Path) -> tuple[float, int]:
@@ -83,7 +84,7 @@ def main() -> int:
               f"{collision_s:8.2f}s{rtf:7.0f}×{share:6.0%} {base_s:8.2f}s{base_rtf:8.1f}×"
               f"{rtf / base_rtf:7.0f}×")
         ok &= rtf >= GOAL_RTF
-        near = detect_collisions(stream, setup, clearance_mm=25.0)
+        near = detect_collisions(stream.slice(0, min(len(stream), DENSE_SAMPLES)), setup, clearance_mm=25.0)
         dense.append((folder, near))
     print("\nwith clearance_mm = 25 (near-miss queries through fcl):")
     print(f"{'case':10s}{'candidates':>11s}{'narrow':>8s}{'fcl calls':>10s}{'hulls':>7s}{'wall':>8s}"

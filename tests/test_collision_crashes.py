@@ -168,7 +168,7 @@ def _rotary_table_machine(folder: Path) -> None:
     """The DMP 45 V with a rotary C table (about the table centre), written next to the setup."""
     text = (Path(vmcheck.__file__).parent / "machines" / "dmp45v.toml").read_text()
     text = text.replace('axes = ["X", "Y", "Z"]', 'axes = ["X", "Y", "Z", "C"]')
-    text = text.replace("tool_change_position = [0.0, 0.0, 0.0]", "tool_change_position = [0.0, 0.0, 0.0, 0.0]")
+    text = text.replace("change_position = [0.0, 0.0, 0.0]", "change_position = [0.0, 0.0, 0.0, 0.0]")
     joint = (
         'table_surface.y = [-250.0, 250.0]\njoint.axis = "C"\njoint.direction = [0.0, 0.0, 1.0]\n'
         "joint.travel = [-360.0, 360.0]\njoint.home = 0.0\njoint.rapid_mm_min = 7200.0\n"
@@ -190,7 +190,9 @@ def test_a_rotary_table_turns_a_post_into_the_tool(tmp_path: Path) -> None:
                                        tool=np.zeros(2, np.int16), line=np.array([1, 2], np.int32),
                                        tool_ids=("1",))
     errors = _errors(detect_collisions(stream, setup))
-    assert [(f.kind, f.line, f.bodies) for f in errors] == [(FindingKind.FIXTURE_COLLISION, 2, ("flute", "post"))]
+    assert [(f.kind, f.line, f.bodies) for f in errors] == [
+        (FindingKind.FIXTURE_COLLISION, 2, ("flute", "post"))
+    ]
     c_found = errors[0].time_s * 10.0  # 120° in 12 s
     # analytic: relative to the table the tool centre turns to angle 90° − C at 100 mm from the pivot; the
     # eroded flute (r 4.99) first reaches the post's square x 95..105, y −5..5 (pivot frame)
@@ -201,3 +203,14 @@ def test_a_rotary_table_turns_a_post_into_the_tool(tmp_path: Path) -> None:
     dy = np.maximum(np.maximum(-5.0 - py, py - 5.0), 0.0)
     c_true = float(c[np.argmax(np.hypot(dx, dy) <= 4.99)])
     assert abs(c_found - c_true) * math.pi / 180 * 100.0 <= 0.05, (c_found, c_true)
+
+
+def test_a_holder_in_the_stock_is_reported_once() -> None:
+    # pocket_holder.mpf: the heightfield reports the Ø27 holder nose entering the block; the collision
+    # engine leaves tool parts against the stock to it, so there is exactly one holder finding
+    from vmcheck.pipeline.verify import verify
+
+    folder = Path(__file__).resolve().parents[1] / "reference_parts" / "pocket"
+    result = verify(folder / "pocket_holder.mpf", setup=folder / "setup_short.toml", resolution_mm=0.25)
+    holder = [f for f in result.errors if f.kind is FindingKind.HOLDER_COLLISION]
+    assert [(f.line, f.bodies) for f in holder] == [(53, ("holder", "stock"))]

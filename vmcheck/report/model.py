@@ -81,7 +81,7 @@ class VerifyResult:
             A kind that ran and found nothing passed; a kind that did not run is absent from JUnit.
         work_offsets: "G54" → MCS coordinates (mm) used.
         placed_automatically: True when vmcheck placed the setup on the table and computed G54 itself.
-        timings_s: wall time per pipeline stage, s ("input_s", "remove_s", ...).
+        timings_s: wall time per pipeline stage, s ("input_s", "remove_s", "collision_s", ...).
         warnings: things the user should know that are not findings (a missing stock, a truncated file).
         target: the target part file, None without one.
     """

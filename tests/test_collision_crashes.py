@@ -39,7 +39,8 @@ def test_a_thin_plate_crossed_by_one_long_rapid_is_found_at_first_contact(tmp_pa
     f = errors[0]
     # the flute (r = 5) first touches the plate's face x = 50 with its tip at x = 45
     assert f.position is not None
-    assert math.dist(f.position, (45.0, 40.0, -10.0)) <= 0.05
+    assert math.dist(f.position, (45.0, 40.0, -10.0)) <= 0.05  # the bound
+    assert math.dist(f.position, (45.0, 40.0, -10.0)) <= 0.012  # polygon ≤ 0.005 + bisection ≤ 0.005
     assert f.time_s == pytest.approx((45.0 + 200.0) / 500.0, abs=0.05 / 500.0)
     assert f.depth_mm is not None and f.depth_mm > 0.5
 
@@ -195,13 +196,13 @@ def test_a_rotary_table_turns_a_post_into_the_tool(tmp_path: Path) -> None:
     ]
     c_found = errors[0].time_s * 10.0  # 120° in 12 s
     # analytic: relative to the table the tool centre turns to angle 90° − C at 100 mm from the pivot; the
-    # eroded flute (r 4.99) first reaches the post's square x 95..105, y −5..5 (pivot frame)
+    # flute (r 5) first touches the post's square x 95..105, y −5..5 (pivot frame)
     c = np.linspace(60.0, 90.0, 300_001)
     a = np.radians(90.0 - c)
     px, py = 100 * np.cos(a), 100 * np.sin(a)
     dx = np.maximum(np.maximum(95.0 - px, px - 105.0), 0.0)
     dy = np.maximum(np.maximum(-5.0 - py, py - 5.0), 0.0)
-    c_true = float(c[np.argmax(np.hypot(dx, dy) <= 4.99)])
+    c_true = float(c[np.argmax(np.hypot(dx, dy) <= 5.0)])
     assert abs(c_found - c_true) * math.pi / 180 * 100.0 <= 0.05, (c_found, c_true)
 
 

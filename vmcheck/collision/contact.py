@@ -114,17 +114,24 @@ class Narrow:
             return True
         return self._collide(self._hull(solid, rel0, rel1), obstacle)
 
-    def first_contact(self, solid: Solid, pose_at: PoseAt, obstacle: fcl.CollisionObject) -> float:
-        """Smallest move parameter u in [0, 1] where the eroded solid touches the obstacle (bisection)."""
+    def first_contact(
+        self, solid: Solid, pose_at: PoseAt, obstacle: fcl.CollisionObject, *, eroded: bool = True,
+        upper: float = 1.0,
+    ) -> float:
+        """Smallest move parameter u in [0, upper] where the (eroded) solid touches the obstacle (bisection).
+
+        The solid must touch it somewhere in [0, upper]; the answer is within `BISECT_MM` of travel after
+        the true first contact.
+        """
         r0 = pose_at(0.0)
-        if self.at_pose(solid, r0, obstacle):
+        if self.at_pose(solid, r0, obstacle, eroded=eroded):
             return 0.0
         length = _corners_moved(solid, r0, pose_at(1.0))
-        lo, hi, r_lo = 0.0, 1.0, r0
+        lo, hi, r_lo = 0.0, upper, r0
         while (hi - lo) * length > BISECT_MM / 2:
             mid = (lo + hi) / 2
             r_mid = pose_at(mid)
-            if self._collide(self._hull(solid, r_lo, r_mid), obstacle):
+            if self._collide(self._hull(solid, r_lo, r_mid, eroded), obstacle):
                 hi = mid
             else:
                 lo, r_lo = mid, r_mid

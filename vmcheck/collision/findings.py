@@ -2,7 +2,8 @@
 
 An episode is a run of consecutive moves in which the same pair of bodies (by name: the two sections of a
 holder are one "holder") touches, for one finding kind. Its finding carries the time, line, block and
-tool-tip position (WCS) of the first contact, found by bisection in the episode's first move, and the
+tool-tip position (WCS) of the first contact (where the solids first touch, found by bisection in the
+episode's first move before the first penetration beyond the contact tolerance), and the
 deepest penetration (fcl's EPA depth of the exact solids) sampled over the episode: densely over the
 contact interval of its first and last moves (a rapid through a thin plate touches only a few
 millimetres of a long move), at the ends and middle of the moves between. A near miss is a run of moves
@@ -122,10 +123,18 @@ def episode_findings(
 
 
 def _interval(scene: Scene, moves: Moves, narrow: Narrow, h: Hit) -> tuple[float, float]:
+    """The move parameters of the first and last penetration beyond the contact tolerance."""
     pair = scene.pairs[h.pair]
     at = _pose_at(scene, pair, moves, h.move)
     solid, obstacle = pair.solids[h.solid], pair.objects[h.obstacle]
     return narrow.first_contact(solid, at, obstacle), narrow.last_contact(solid, at, obstacle)
+
+
+def _touch(scene: Scene, moves: Moves, narrow: Narrow, h: Hit, upper: float) -> float:
+    """The first touch (the solid itself, not eroded) before the penetration found at `upper`."""
+    pair = scene.pairs[h.pair]
+    at = _pose_at(scene, pair, moves, h.move)
+    return narrow.first_contact(pair.solids[h.solid], at, pair.objects[h.obstacle], eroded=False, upper=upper)
 
 
 def _depth(scene: Scene, moves: Moves, narrow: Narrow, h: Hit, us: F64) -> float:
@@ -143,7 +152,7 @@ def _collision(
     depth = 0.0
     for h in by_move[first]:
         a, b = _interval(scene, moves, narrow, h)
-        t_first = min(t_first, a)
+        t_first = min(t_first, _touch(scene, moves, narrow, h, a))
         end = b if first == last else 1.0
         depth = max(depth, _depth(scene, moves, narrow, h, np.linspace(a, max(a, end), DEPTH_SAMPLES)))
     if last != first:

@@ -14,7 +14,7 @@ from scipy.spatial import ConvexHull
 
 from vmcheck.collision import detect_collisions
 from vmcheck.collision.contact import BISECT_MM, Narrow
-from vmcheck.collision.scene import Category, box_solid, cylinder_solid, polygon_sides
+from vmcheck.collision.solids import Category, box_solid, cylinder_solid, polygon_sides
 from vmcheck.collision.sweep import moves_from_stream, placed
 from vmcheck.machine.kinematics import rotation_matrix
 from vmcheck.types import AxisStream, FindingKind, Severity
@@ -195,7 +195,7 @@ def test_a_faceless_convex_answers_like_the_hull_with_faces(
     d: tuple[float, float, float], off: tuple[float, float, float], centre: tuple[float, float, float],
     ext: tuple[float, float, float],
 ) -> None:
-    from vmcheck.collision.scene import convex_geometry
+    from vmcheck.collision.solids import convex_geometry
 
     solid = cylinder_solid("c", Category.HOLDER, "b", np.eye(4), 20.0, 60.0, 0.01)
     pts = np.vstack([solid.vertices, solid.vertices + np.array(d)]) + np.array(off)
@@ -246,7 +246,7 @@ def test_the_pruned_swept_hull_is_the_full_hull(
 def test_the_pruned_flute_sweep_is_the_full_hull(
     d: tuple[float, float, float], kind: str, dia: float
 ) -> None:
-    from vmcheck.collision.scene import tool_solids
+    from vmcheck.collision.solids import tool_solids
     from vmcheck.tooling import make_tool
 
     extra = {"corner_radius_mm": dia / 4} if kind == "bull" else {}

@@ -5,7 +5,8 @@ See docs/collision.md for what is checked against what and the continuous guaran
 """
 
 from vmcheck.collision.detect import CollisionReport, CollisionStats, detect_collisions
-from vmcheck.collision.scene import Category, Scene, Solid, build_scene
+from vmcheck.collision.scene import Scene, build_scene
+from vmcheck.collision.solids import Category, Solid
 
 __all__ = [
     "Category",

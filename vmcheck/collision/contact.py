@@ -22,7 +22,8 @@ import fcl
 import numpy as np
 import numpy.typing as npt
 
-from vmcheck.collision.scene import GroupPair, Solid
+from vmcheck.collision.scene import GroupPair
+from vmcheck.collision.solids import Solid
 from vmcheck.collision.sweep import swept_hull
 
 __all__ = ["BISECT_MM", "Narrow"]

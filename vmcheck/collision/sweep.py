@@ -25,7 +25,7 @@ import fcl
 import numpy as np
 import numpy.typing as npt
 
-from vmcheck.collision.scene import Solid, convex_geometry
+from vmcheck.collision.solids import Solid, convex_geometry
 from vmcheck.machine import JointKind
 from vmcheck.types import AxisStream
 

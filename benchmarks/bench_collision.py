@@ -34,8 +34,8 @@ BASELINE_SAMPLES = 4000
 DENSE_SAMPLES = 30000  # the near-miss run takes each stream's first samples (all of surface: 7 minutes)
 
 
-def baseline_s(stream: AxisStream, setup_path: Path) -> tuple[float, int]:
-    """Seconds for discrete collision at every sample (scaled from a slice) and fcl calls in the slice."""
+def baseline_s(stream: AxisStream, setup_path: Path) -> tuple[float, float]:
+    """Seconds for discrete collision at every sample (scaled from a slice), and its fcl queries per s."""
     setup = load_setup(setup_path)
     scene = build_scene(setup, stream.tool_ids)
     n = len(stream)
@@ -58,7 +58,7 @@ def baseline_s(stream: AxisStream, setup_path: Path) -> tuple[float, int]:
                 pair.managers[s].collide(objects[s], data, fcl.defaultCollisionCallback)
                 calls += 1
     wall = time.perf_counter() - t0
-    return wall * n / q.shape[0], calls
+    return wall * n / q.shape[0], calls / wall
 
 
 def main() -> int:
@@ -67,6 +67,7 @@ def main() -> int:
     print(f"{'case':10s}{'machining':>11s}{'samples':>9s}{'moves':>8s}{'collide':>9s}{'RTF':>8s}{'share':>7s}"
           f"{'baseline':>10s}{'b. RTF':>9s}{'ratio':>8s}")
     dense = []
+    rates: list[tuple[str, float]] = []
     for folder, program in CASES:
         d = ROOT / folder
         result = verify(d / program, setup=d / "setup.toml", target=d / "target.stl", resolution_mm=0.1)
@@ -77,7 +78,8 @@ def main() -> int:
         setup = load_setup(d / "setup.toml")
         stream = run_program(d / program, setup, ipo_s=0.004).stream
         report = detect_collisions(stream, setup)
-        base_s, _ = baseline_s(stream, d / "setup.toml")
+        base_s, base_rate = baseline_s(stream, d / "setup.toml")
+        rates.append((folder, base_rate))
         rtf = result.machining_time_s / collision_s
         base_rtf = result.machining_time_s / base_s
         print(f"{folder:10s}{result.machining_time_s:10.1f}s{len(stream):9d}{report.stats.moves:8d}"
@@ -95,6 +97,9 @@ def main() -> int:
         rate = st.fcl_calls / st.wall_s if st.wall_s > 0 else 0.0
         print(f"{folder:10s}{st.culled_candidates:11d}{st.narrow:8d}{st.fcl_calls:10d}{st.hulls:7d}"
               f"{st.wall_s:7.2f}s{rate:10.0f}{len(near.findings):9d}")
+    print("\nbaseline: dynamic AABB tree queries per second (a posed primitive per solid and sample)")
+    for folder, rate in rates:
+        print(f"{folder:10s}{rate:10.0f}")
     print(f"\ngoal: collision stage ≥ {GOAL_RTF:.0f}× real time on every part: {'met' if ok else 'MISSED'}")
     return 0 if ok else 1
 

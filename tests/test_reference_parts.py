@@ -147,3 +147,9 @@ def test_verify(case: Expected) -> None:
         assert found, f"{case.id}: no {want['kind']} finding:\n{summary}"
         reasons = [_matches(f, want) for f in found]
         assert any(not r for r in reasons), f"{case.id}: {want} not matched: {reasons}"
+    # every finding with a line of the main program quotes that line's text (deviation findings included)
+    lines = case.program.read_text().splitlines()
+    for f in errors:
+        if f.line > 0 and f.file in ("", case.program.name):
+            want_block = lines[f.line - 1].strip()
+            assert f.block == want_block, f"{case.id}: {f.kind.value} line {f.line}: {f.block!r}"

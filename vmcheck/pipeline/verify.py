@@ -77,12 +77,16 @@ def _load(path: Path, setup_path: Path | None, ipo_s: float) -> _Input:
     return _Input(run.stream, setup, texts, run.machining_time_s, [])
 
 
-def _timed(finding: Finding, path: ToolPath) -> Finding:
-    """A deviation finding names the line that cut there: give it the time that line first cut."""
+def _timed(finding: Finding, path: ToolPath, block: Callable[[int, int], str]) -> Finding:
+    """A deviation finding names the line that cut there: give it that line's text and the time it first
+    cut there."""
     if finding.line <= 0 or len(path) == 0:
         return finding
-    hits = np.flatnonzero(path.line == finding.line)
-    return replace(finding, time_s=float(path.t0_s[hits[0]])) if hits.size else finding
+    file = path.files.index(finding.file) if finding.file in path.files else 0
+    hits = np.flatnonzero((path.line == finding.line) & (path.file == file))
+    if not hits.size:
+        return finding
+    return replace(finding, time_s=float(path.t0_s[hits[0]]), block=block(file, finding.line))
 
 
 def _block_text(texts: dict[str, list[str]], files: tuple[str, ...]) -> Callable[[int, int], str]:
@@ -163,7 +167,7 @@ def verify(
                 leftover_tol_mm=leftover_tol,
                 files=stream.files,
             )
-            findings += [_timed(f, path) for f in deviation.findings]
+            findings += [_timed(f, path, block) for f in deviation.findings]
             checks += ["gouge", "leftover"]
             timings["deviation_s"] = time.perf_counter() - t
     if rerun is not None:

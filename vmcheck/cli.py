@@ -67,15 +67,53 @@ def record(
         bool, typer.Option("--dogleg-rapids", help="G0 moves each axis at its own rapid speed (non-linear).")
     ] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output file.")] = False,
+    opcua: Annotated[
+        str | None, typer.Option("--opcua", help="Record a live controller: opc.tcp://HOST:4840.")
+    ] = None,
+    trace: Annotated[
+        Path | None, typer.Option("--trace", help="Import a SINUMERIK Trace XML export.")
+    ] = None,
+    user: Annotated[str | None, typer.Option("--user", help="OPC UA user name.")] = None,
+    password_env: Annotated[
+        str | None, typer.Option("--password-env", help="Environment variable holding the password.")
+    ] = None,
+    security: Annotated[
+        Literal["None", "Basic256Sha256"], typer.Option("--security", help="OPC UA security policy.")
+    ] = "None",
+    mode: Annotated[
+        Literal["Sign", "SignAndEncrypt"], typer.Option("--mode", help="OPC UA message security mode.")
+    ] = "SignAndEncrypt",
+    cert: Annotated[Path | None, typer.Option("--cert", help="Client certificate (DER or PEM).")] = None,
+    key: Annotated[Path | None, typer.Option("--key", help="Client private key (PEM).")] = None,
+    duration: Annotated[
+        float | None, typer.Option("--duration", help="Record this many seconds (0: until Ctrl-C).", min=0)
+    ] = None,
+    until_program_end: Annotated[
+        bool, typer.Option("--until-program-end", help="Stop when the running program ends.")
+    ] = False,
+    node_map: Annotated[
+        Path | None, typer.Option("--node-map", help="Node map file (default: the bundled 840D sl map).")
+    ] = None,
+    program: Annotated[
+        Path | None, typer.Option("--program", help="The program the controller runs (attached for verify).")
+    ] = None,
 ) -> None:
     """Record axis, tool, spindle and program streams into an MCAP file."""
     from vmcheck.errors import UsageError
     from vmcheck.pipeline.record import record_nc
 
-    if nc is None:
-        raise UsageError(
-            "record needs a source: --nc PROGRAM (OPC UA and trace sources are not in this version)"
-        )
+    if sum(x is not None for x in (nc, opcua, trace)) != 1:
+        raise UsageError("record needs exactly one source: --nc PROGRAM, --opcua URL or --trace FILE")
+    if opcua is not None or trace is not None:
+        from vmcheck.pipeline.live import live_record_command
+
+        for line in live_record_command(opcua=opcua, trace=trace, out=out, setup=setup, user=user,
+                                        password_env=password_env, security=security, mode=mode, cert=cert,
+                                        key=key, duration=duration, until_program_end=until_program_end,
+                                        node_map=node_map, program=program, force=force):
+            Console().print(line)
+        return
+    assert nc is not None
     if setup is None:
         raise UsageError("record --nc needs --setup SETUP.toml")
     result = record_nc(
@@ -88,6 +126,39 @@ def record(
     )
     for line in result.notes:
         console.print(line)
+
+
+@app.command("sim-840d")
+def sim_840d_command(
+    program: Annotated[Path, typer.Argument(help="NC program to run.")],
+    setup: Annotated[Path, typer.Option("--setup", help="Setup file (TOML).")],
+    port: Annotated[int, typer.Option("--port", help="TCP port (0: any free one).", min=0, max=65535)] = 4840,
+    host: Annotated[str, typer.Option("--host", help="Address to listen on.")] = "127.0.0.1",
+    speed: Annotated[float, typer.Option("--speed", help="Machine seconds per wall second.", min=0.01)] = 1.0,
+    user: Annotated[str | None, typer.Option("--user", help="The one user the server accepts.")] = None,
+    password: Annotated[str | None, typer.Option("--password", help="That user's password.")] = None,
+    tool_offsets: Annotated[
+        Path | None,
+        typer.Option("--tool-offsets", help="Setup-format file whose [[tools]] are the controller's data."),
+    ] = None,
+    node_map: Annotated[Path | None, typer.Option("--node-map", help="Node map file.")] = None,
+    start_now: Annotated[
+        bool, typer.Option("--start-now", help="Start at once (default: when a client subscribes).")
+    ] = False,
+    drf: Annotated[
+        str | None, typer.Option("--drf", help="Hidden handwheel shift X,Y,Z mm (shows path_mismatch).")
+    ] = None,
+    exit_after: Annotated[
+        float | None, typer.Option("--exit-after", help="Exit this many seconds after program end.", min=0)
+    ] = None,
+) -> None:
+    """A virtual SINUMERIK 840D: serves a program's run over OPC UA on the real controller's node ids."""
+    from vmcheck.pipeline.live import parse_xyz, sim_840d
+
+    sim_840d(program, setup, host=host, port=port, speed=speed, user=user, password=password,
+             tool_offsets=tool_offsets, node_map=node_map, start="now" if start_now else "subscribe",
+             drf_mm=parse_xyz(drf, "--drf"), linger_s=exit_after,
+             announce=lambda line: print(line, flush=True))
 
 
 @app.command("verify")

@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 __all__ = [
+    "ControllerError",
     "ConfigError",
     "MachineFileError",
     "NcError",
@@ -84,3 +85,7 @@ class NcError(VmcheckError):
 
 class RecordingError(VmcheckError):
     """A recording cannot be read or written."""
+
+
+class ControllerError(VmcheckError):
+    """A live controller cannot be reached, refuses the login, or lacks a node the recorder needs."""

@@ -1,0 +1,274 @@
+"""The live use cases: `vmcheck sim-840d` (a virtual controller) and `vmcheck record --opcua` (a recording
+from a real or virtual one). The logic lives in `vmcheck.live`; this module reads files and wires it up.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import os
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+from vmcheck.errors import UsageError
+from vmcheck.live.client import Connection, RecordStats, StopCondition, record_session
+from vmcheck.live.controller_run import controller_data_from_tools
+from vmcheck.live.nodemap import NodeMap, load_node_map
+from vmcheck.live.server import Virtual840D, serve_program
+from vmcheck.nc.program import read_program
+from vmcheck.pipeline.outputs import refuse_inputs_as_output
+from vmcheck.pipeline.record import attach_setup
+from vmcheck.recording import RecordingWriter, program_attachment_name
+from vmcheck.setup import load_setup
+
+__all__ = ["NODE_MAP_ATTACHMENT", "LiveRecordResult", "password_from_env", "record_opcua", "sim_840d"]
+
+NODE_MAP_ATTACHMENT = "controller/opcua_nodes.toml"
+
+# asyncua logs warnings meant for its developers (deprecations, "plain-text password" with NoSecurity, the
+# revised session timeout) on every connect; vmcheck reports what matters itself.
+logging.getLogger("asyncua").setLevel(logging.CRITICAL)
+
+
+def password_from_env(var: str | None) -> str | None:
+    """The password in environment variable `var` (never on the command line, where `ps` shows it)."""
+    if var is None:
+        return None
+    value = os.environ.get(var)
+    if value is None:
+        raise UsageError(f"--password-env {var}: the environment variable {var} is not set")
+    return value
+
+
+@contextlib.contextmanager
+def _stop_on_signals(stop: Callable[[], None]) -> Iterator[None]:
+    """Ctrl-C (and SIGTERM) ends the run cleanly instead of killing it mid-write."""
+    if threading.current_thread() is not threading.main_thread():
+        yield None
+        return
+    loop = asyncio.get_running_loop()
+    sigs = (signal.SIGINT, signal.SIGTERM)
+    for s in sigs:
+        loop.add_signal_handler(s, stop)
+    try:
+        yield None
+    finally:
+        for s in sigs:
+            loop.remove_signal_handler(s)
+
+
+def sim_840d(
+    program: Path,
+    setup_path: Path,
+    *,
+    host: str = "127.0.0.1",
+    port: int = 4840,
+    speed: float = 1.0,
+    user: str | None = None,
+    password: str | None = None,
+    tool_offsets: Path | None = None,
+    node_map: Path | None = None,
+    sample_ms: float = 100.0,
+    start: Literal["subscribe", "now"] = "subscribe",
+    drf_mm: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    linger_s: float | None = None,
+    announce: Callable[[str], None] = print,
+) -> int:
+    """Serve `program` run on the setup's machine until the program ends and `linger_s` more seconds have
+    passed (None: until Ctrl-C). Returns the number of stop requests honoured."""
+    setup = load_setup(setup_path)
+    tools = load_setup(tool_offsets).tools if tool_offsets is not None else setup.tools
+    nodes = load_node_map(node_map)
+    served = serve_program(
+        program,
+        setup,
+        controller_data_from_tools(tools, setup),
+        nodes,
+        sample_s=sample_ms / 1000.0,
+        drf_mm=drf_mm,
+    )
+
+    async def main() -> int:
+        v = Virtual840D(
+            served,
+            nodes,
+            host=host,
+            port=port,
+            speed=speed,
+            sample_s=sample_ms / 1000.0,
+            user=user,
+            password=password,
+            start=start,
+        )
+        done = asyncio.Event()
+        await v.start_opcua()
+        announce(
+            f"virtual 840D serving {program.name} at {v.url} ({len(served.t_ns)} samples, "
+            f"speed {speed:g}); {'waiting for a subscriber' if start == 'subscribe' else 'running'}"
+        )
+        ended: list[float] = []
+
+        def until() -> bool:
+            loop = asyncio.get_running_loop()
+            if not ended:
+                ended.append(loop.time())
+                announce("program end")
+            return done.is_set() or (linger_s is not None and loop.time() - ended[0] >= linger_s)
+
+        with _stop_on_signals(done.set):
+            try:
+                await v.run(until=until)
+            finally:
+                await v.stop_opcua()
+        return v.stop_requests
+
+    return asyncio.run(main())
+
+
+@dataclass(frozen=True)
+class LiveRecordResult:
+    path: Path
+    stats: RecordStats
+    notes: list[str] = field(default_factory=list)
+
+
+def record_opcua(
+    url: str,
+    out: Path,
+    *,
+    user: str | None = None,
+    password: str | None = None,
+    security: Literal["None", "Basic256Sha256"] = "None",
+    mode: Literal["Sign", "SignAndEncrypt"] = "SignAndEncrypt",
+    cert: Path | None = None,
+    key: Path | None = None,
+    duration_s: float | None = None,
+    until_program_end: bool = False,
+    node_map: Path | None = None,
+    setup_path: Path | None = None,
+    program: Path | None = None,
+    overwrite: bool = False,
+    publish_ms: float | None = None,
+    stop: asyncio.Event | None = None,
+) -> LiveRecordResult:
+    """Record a live controller into `out` (see `vmcheck.live.client`).
+
+    The setup and the program, when given, are attached so that `vmcheck verify out.mcap` can re-run the
+    program with the controller's offsets (the exact path) instead of interpolating the coarse samples.
+    """
+    if duration_s is None and not until_program_end and stop is None:
+        raise UsageError(
+            "record --opcua needs --duration SECONDS or --until-program-end (or stop it with "
+            "Ctrl-C: pass --duration 0 to record until then)"
+        )
+    refuse_inputs_as_output([out], [p for p in (node_map, setup_path, program, cert, key) if p is not None])
+    nodes: NodeMap = load_node_map(node_map)
+    setup = load_setup(setup_path) if setup_path is not None else None
+    text = read_program(program) if program is not None else None
+    axes = setup.machine.axes if setup is not None else ("X", "Y", "Z")
+    conn = Connection(url, user=user, password=password, security=security, mode=mode, cert=cert, key=key)
+    metadata = {
+        "controller": "SINUMERIK 840D sl (OPC UA)",
+        "url": url,
+        "sampling_ms": f"{nodes.sampling_ms:g}",
+        "node_map": nodes.source_name,
+    }
+    if setup is not None:
+        metadata["machine"] = setup.machine.name
+
+    async def main() -> RecordStats:
+        cond = StopCondition(duration_s=duration_s or None, until_program_end=until_program_end)
+        if stop is not None:
+            cond.stop = stop
+        writer = RecordingWriter(
+            out,
+            source="opcua",
+            metadata=metadata,
+            overwrite=overwrite,
+            programs=[program.name] if program is not None else [],
+        )
+        ok = False
+        try:
+            writer.attach(NODE_MAP_ATTACHMENT, nodes.source_text.encode(), "application/toml")
+            if setup is not None:
+                attach_setup(writer, setup)
+            if program is not None and text is not None:
+                writer.attach(program_attachment_name(program.name), text.encode("utf-8"), "text/plain")
+            with _stop_on_signals(cond.stop.set):
+                stats = await record_session(conn, nodes, writer, axes, cond, publish_ms=publish_ms)
+            ok = True
+            return stats
+        finally:
+            writer.close()
+            if not ok and writer.samples_written == 0:
+                out.unlink(missing_ok=True)  # nothing recorded (no connection): leave no empty file
+
+    stats = asyncio.run(main())
+    notes = list(stats.notes)
+    if stats.gaps:
+        notes.append(f"{stats.gaps} gap(s) in the data (connection lost), {stats.reconnects} reconnect(s)")
+    return LiveRecordResult(out, stats, notes)
+
+
+def parse_xyz(text: str | None, option: str) -> tuple[float, float, float]:
+    """ "0,0,0.5" → (0.0, 0.0, 0.5); None → zeros."""
+    if text is None:
+        return (0.0, 0.0, 0.0)
+    try:
+        x, y, z = (float(v) for v in text.split(","))
+    except ValueError:
+        raise UsageError(f"{option} {text!r}: expected X,Y,Z in mm, e.g. 0,0,0.5") from None
+    return (x, y, z)
+
+
+def live_record_command(
+    *,
+    opcua: str | None,
+    trace: Path | None,
+    out: Path,
+    setup: Path | None,
+    user: str | None,
+    password_env: str | None,
+    security: Literal["None", "Basic256Sha256"],
+    mode: Literal["Sign", "SignAndEncrypt"],
+    cert: Path | None,
+    key: Path | None,
+    duration: float | None,
+    until_program_end: bool,
+    node_map: Path | None,
+    program: Path | None,
+    force: bool,
+) -> list[str]:
+    """`vmcheck record --opcua/--trace`: run it and return the lines to print."""
+    if trace is not None:
+        from vmcheck.pipeline.trace import record_trace
+
+        return record_trace(trace, out, setup_path=setup, overwrite=force)
+    assert opcua is not None
+    result = record_opcua(
+        opcua,
+        out,
+        user=user,
+        password=password_from_env(password_env),
+        security=security,
+        mode=mode,
+        cert=cert,
+        key=key,
+        duration_s=duration,
+        until_program_end=until_program_end,
+        node_map=node_map,
+        setup_path=setup,
+        program=program,
+        overwrite=force,
+    )
+    s = result.stats
+    lines = [
+        f"wrote {out}: {s.samples} samples from {s.notifications} notifications, "
+        f"tools {' '.join(s.tools) or '-'}" + (", program ended" if s.program_ended else "")
+    ]
+    return lines + result.notes

@@ -24,6 +24,7 @@ LAYER = {
     "recording": 5,
     "removal": 6,
     "checks": 6,
+    "live": 6,  # OPC UA recorder, virtual 840D, trace import, reconstruction: drives nc, writes recordings
     "viz": 7,
     "report": 7,
     "pipeline": 8,

@@ -10,8 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 
 __all__ = [
-    "ControllerError",
     "ConfigError",
+    "ControllerError",
     "MachineFileError",
     "NcError",
     "RecordingError",

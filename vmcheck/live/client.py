@@ -28,12 +28,12 @@ from asyncua.common.subscription import Subscription
 
 from vmcheck.errors import ControllerError
 from vmcheck.live.nodemap import (
-    node_id,
     CHANNEL_ITEMS,
     STATUS_ABORTED,
     STATUS_RUNNING,
     STATUS_STOPPED,
     NodeMap,
+    node_id,
 )
 from vmcheck.live.sampling import Collected, Sampler
 from vmcheck.recording import RecordingWriter
@@ -168,9 +168,7 @@ async def connect(conn: Connection, *, watchdog_s: float = 0.5) -> Client:
         raise ControllerError(f"{conn.url}: the server refused the session ({name}: {e})") from None
     except (OSError, TimeoutError) as e:
         why = e.strerror if isinstance(e, OSError) and e.strerror else type(e).__name__
-        raise ControllerError(
-            f"cannot connect to {conn.url}: {why}"
-        ) from None
+        raise ControllerError(f"cannot connect to {conn.url}: {why}") from None
     return client
 
 
@@ -208,14 +206,7 @@ class _Session:
         failed = await self._monitor(wanted)
         # Read the values once more: a change written while the item was being created can be missed by
         # a server (asyncua's is), and a standing axis would then keep a stale value until it moves.
-        ok = [(p, h) for p, h in wanted if p not in failed]
-        for (_, h), dv in zip(
-            ok, await self.client.read_attributes([self.node(p) for p, _ in ok]), strict=True
-        ):
-            if dv.Value is not None and dv.Value.Value is not None:
-                self.collected.key.append(h)
-                self.collected.t_ns.append(_ns(dv.SourceTimestamp or dv.ServerTimestamp))
-                self.collected.value.append(dv.Value.Value)
+        await self.read_into_collected([p for p, _ in wanted if p not in failed])
         if failed:
             raise ControllerError(
                 f"{self.client.server_url.geturl()}: the controller has no node "
@@ -226,6 +217,18 @@ class _Session:
             for i in range(1, 4):
                 extra.append((m.work_offset(name, i), ("work_offset", name, str(i))))
         await self.monitor_other(extra)
+
+    async def read_into_collected(self, paths: list[str]) -> None:
+        """Read `paths` now and add their values as if notified (handles must be monitored already)."""
+        sub = self.sub
+        assert sub is not None
+        values = await self.client.read_attributes([self.node(p) for p in paths])
+        for p, dv in zip(paths, values, strict=True):
+            h = sub.by_node.get(node_id(p, self.ns))
+            if h is not None and dv.Value is not None and dv.Value.Value is not None:
+                self.collected.key.append(h)
+                self.collected.t_ns.append(_ns(dv.SourceTimestamp or dv.ServerTimestamp))
+                self.collected.value.append(dv.Value.Value)
 
     async def monitor_other(self, items: Sequence[tuple[str, tuple[str, ...]]]) -> list[str]:
         """Subscribe to nodes outside the sample columns (tool data, work offsets); returns the missing."""
@@ -303,6 +306,8 @@ async def record_session(
         )
         if missing:
             stats.notes.append(f"T{t} D{d}: no tool data on the controller ({missing[0]})")
+            return
+        await session.read_into_collected(paths)  # now, not only with the next publish
 
     def absorb(session: _Session | None, collected: Collected, final: bool) -> None:
         piece, changes = sampler.take(collected, final=final)
@@ -413,6 +418,13 @@ async def record_session(
                 break
     finally:
         if session is not None:
+            try:
+                absorb(session, session.collected.swap(), False)
+                while pending:
+                    t, d, t_ns = pending.pop()
+                    await read_tool(session, t, d, t_ns)
+            except Exception:  # the connection may be gone by now: keep what there is
+                _log.debug("final tool read failed", exc_info=True)
             absorb(session, session.collected.swap(), True)
             await _close(session)
         if gap_start:  # the recording ended while disconnected

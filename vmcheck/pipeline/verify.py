@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
@@ -20,6 +20,7 @@ from vmcheck.checks.limits import overtravel_findings
 from vmcheck.checks.stock_checks import stock_findings
 from vmcheck.checks.target import load_target
 from vmcheck.errors import UsageError
+from vmcheck.live.reconstruct import reconstruct
 from vmcheck.nc.program import run_program
 from vmcheck.pipeline.outputs import refuse_inputs_as_output
 from vmcheck.recording import read_recording
@@ -48,6 +49,8 @@ class _Input:
     texts: dict[str, list[str]]  # program file name → lines, for the findings' block text
     machining_time_s: float
     warnings: list[str]
+    findings: list[Finding] = field(default_factory=list)  # found while loading (coarse recordings)
+    checks: tuple[str, ...] = ()
 
 
 def _load(path: Path, setup_path: Path | None, ipo_s: float) -> _Input:
@@ -62,6 +65,10 @@ def _load(path: Path, setup_path: Path | None, ipo_s: float) -> _Input:
             name: data.decode("utf-8", "replace").splitlines()
             for name, data in rec.attachments_under("program/").items()
         }
+        live = reconstruct(rec, setup, ipo_s=ipo_s)  # a coarse controller recording: the exact path
+        if live is not None:
+            return _Input(live.stream, setup, texts, live.machining_time_s, [*rec.warnings, *live.warnings],
+                          live.findings, live.checks)
         return _Input(rec.stream, setup, texts, rec.stream.duration_s, list(rec.warnings))
     if setup_path is None:
         raise UsageError(
@@ -119,11 +126,11 @@ def verify(
     warnings = list(inp.warnings)
 
     t = time.perf_counter()
-    findings: list[Finding] = list(overtravel_findings(stream, s.machine, block_text=block))
+    findings: list[Finding] = [*inp.findings, *overtravel_findings(stream, s.machine, block_text=block)]
     path = toolpath_from_stream(stream, s)
     timings["toolpath_s"] = time.perf_counter() - t
     deviation = None
-    checks = ["overtravel"]
+    checks = [*inp.checks, "overtravel"]
     if s.stock is None:
         warnings.append("the setup has no [stock]: only the machine limits were checked")
         if target is not None:

@@ -1,0 +1,181 @@
+"""Live 840D on 127.0.0.1: the virtual controller serves a program, the recorder records it over OPC UA,
+and verify re-runs the program with the controller's offsets. Real server, real client, real files."""
+
+from __future__ import annotations
+
+import re
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.live_bench import POCKET, free_port, running_sim, served_pocket
+from vmcheck.cli import EXIT_BAD_INPUT, run
+from vmcheck.pipeline.live import record_opcua
+from vmcheck.pipeline.verify import verify
+from vmcheck.recording import read_recording
+from vmcheck.types import FindingKind
+
+SETUP = POCKET / "setup.toml"
+
+
+def _record(url: str, out: Path, program: Path, **kw: object) -> None:
+    record_opcua(
+        url,
+        out,
+        user="OpcUaClient",
+        password="secret",
+        until_program_end=True,
+        duration_s=60,
+        setup_path=SETUP,
+        program=program,
+        **kw,
+    )  # type: ignore[arg-type]
+
+
+def _kinds_lines(findings: list) -> set[tuple[str, int]]:  # type: ignore[type-arg]
+    return {(f.kind.value, f.line) for f in findings}
+
+
+def test_recording_from_the_virtual_840d_verifies_like_the_program(tmp_path: Path) -> None:
+    program = POCKET / "pocket_rapid.mpf"
+    served, nodes = served_pocket(program.name)
+    out = tmp_path / "run.mcap"
+    with running_sim(served, nodes) as sim:
+        _record(sim.sim.url, out, program)
+    rec = read_recording(out)
+    # Every sample the server published with a move is in the file, exactly (t and positions).
+    t = rec.stream.t_ns - sim.sim.time_ns(0)
+    k = np.searchsorted(served.t_ns, t)
+    assert np.array_equal(served.t_ns[k], t)
+    np.testing.assert_allclose(rec.stream.positions, served.mcs[k], atol=1e-9)
+    assert len(rec.stream) >= len(served.t_ns) - 3
+    assert [e.kind for e in rec.events if e.kind.startswith("program")] == ["program_start", "program_end"]
+    assert {o.tool_id for o in rec.tool_offsets[-1].offsets} == {"1", "2"}
+    live = verify(out)
+    direct = verify(program, setup=SETUP)
+    assert _kinds_lines(live.findings) == _kinds_lines(direct.findings)
+    assert ("rapid_in_material", 20) in _kinds_lines(live.findings)
+    assert "path_mismatch" in live.checks and "tool_mismatch" in live.checks
+
+
+def test_controller_tool_data_differ_from_the_setup(tmp_path: Path) -> None:
+    other = tmp_path / "controller_tools.toml"
+    text = SETUP.read_text()
+    other.write_text(text.replace("length = 60.0", "length = 60.4", 1))  # T1 0.4 mm longer on the machine
+    served, nodes = served_pocket(tools_from=other)
+    out = tmp_path / "run.mcap"
+    with running_sim(served, nodes) as sim:
+        _record(sim.sim.url, out, POCKET / "pocket.mpf")
+    result = verify(out)
+    mismatches = [f for f in result.findings if f.kind == FindingKind.TOOL_MISMATCH]
+    assert len(mismatches) == 1 and "T1 D1" in mismatches[0].message
+    assert mismatches[0].depth_mm == pytest.approx(0.4)
+    # The re-run used the controller's length, so every recorded sample lies on its path.
+    assert not [f for f in result.findings if f.kind == FindingKind.PATH_MISMATCH]
+
+
+def test_hidden_offset_is_a_path_mismatch(tmp_path: Path) -> None:
+    served, nodes = served_pocket(drf_mm=(0.0, 0.0, 0.3))
+    out = tmp_path / "run.mcap"
+    with running_sim(served, nodes) as sim:
+        _record(sim.sim.url, out, POCKET / "pocket.mpf")
+    result = verify(out)
+    paths = [f for f in result.findings if f.kind == FindingKind.PATH_MISMATCH]
+    assert paths and result.exit_code == 1
+    assert max(f.depth_mm or 0 for f in paths) == pytest.approx(0.3, abs=1e-6)
+
+
+def test_without_the_program_verify_interpolates_and_says_so(tmp_path: Path) -> None:
+    served, nodes = served_pocket()
+    out = tmp_path / "run.mcap"
+    with running_sim(served, nodes) as sim:
+        record_opcua(
+            sim.sim.url,
+            out,
+            user="OpcUaClient",
+            password="secret",
+            until_program_end=True,
+            duration_s=60,
+            setup_path=SETUP,
+        )
+    result = verify(out)
+    assert any("interpolated linearly" in w for w in result.warnings)
+
+
+def test_rejected_login_and_unreachable_host_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    served, nodes = served_pocket()
+    out = tmp_path / "run.mcap"
+    monkeypatch.setenv("VMCHECK_TEST_PW", "wrong")
+    with running_sim(served, nodes, start="now") as sim:
+        code = run(
+            [
+                "record",
+                "--opcua",
+                sim.sim.url,
+                "-o",
+                str(out),
+                "--user",
+                "OpcUaClient",
+                "--password-env",
+                "VMCHECK_TEST_PW",
+                "--duration",
+                "2",
+            ]
+        )
+    err = capsys.readouterr().err
+    assert code == EXIT_BAD_INPUT
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "login refused for user 'OpcUaClient'" in lines[0], err
+    assert not out.exists()
+    code = run(
+        ["record", "--opcua", f"opc.tcp://127.0.0.1:{free_port()}/", "-o", str(out), "--duration", "1"]
+    )
+    err = capsys.readouterr().err
+    assert code == EXIT_BAD_INPUT and re.search(r"cannot connect to opc\.tcp://127\.0\.0\.1:\d+/", err), err
+    assert "Traceback" not in err and not out.exists()
+
+
+def test_server_restart_mid_recording_loses_nothing_outside_the_gap(tmp_path: Path) -> None:
+    served, nodes = served_pocket()
+    out = tmp_path / "run.mcap"
+    seen_mid: list[int] = []
+    with running_sim(served, nodes, speed=15) as sim:
+
+        def restart() -> None:
+            while sim.sim.clock.sample < len(served.t_ns) // 3:
+                time.sleep(0.01)
+            seen_mid.append(len(read_recording(out).stream))  # on disk while recording (flushed ≤ 1 s)
+            sim.restart(0.6)
+
+        th = threading.Thread(target=restart, daemon=True)
+        th.start()
+        _record(sim.sim.url, out, POCKET / "pocket.mpf")
+        th.join(10)
+        published = np.asarray(sim.sim.clock.published)
+    rec = read_recording(out)
+    assert not rec.truncated
+    gaps = [e for e in rec.events if e.kind == "gap"]
+    assert len(gaps) == 1 and [e.kind for e in rec.events].count("reconnect") == 1
+    assert seen_mid and seen_mid[0] > 0
+    t0 = sim.sim.time_ns(0)
+    t = rec.stream.t_ns - t0
+    gap_from = gaps[0].t_ns - t0
+    gap_to = next(e.t_ns for e in rec.events if e.kind == "reconnect") - t0
+    assert gap_to - gap_from >= 0.6 * 15 * 1e9 * 0.9  # at least the down time, in machine time
+    moved = np.flatnonzero(np.any(np.diff(served.mcs, axis=0) != 0, axis=1)) + 1
+    expected = np.intersect1d(served.t_ns[moved], published)
+    outside = expected[(expected <= gap_from) | (expected >= gap_to)]
+    assert np.isin(outside, t).all(), np.setdiff1d(outside, t)[:10]
+    k = np.searchsorted(served.t_ns, t)
+    np.testing.assert_allclose(rec.stream.positions, served.mcs[k], atol=1e-9)
+    # and the gap is only the gap: the re-run path still checks every recorded sample
+    result = verify(out)
+    assert not [
+        f for f in result.findings if f.kind in (FindingKind.PATH_MISMATCH, FindingKind.TOOL_MISMATCH)
+    ]
+    assert any("gap" in w for w in result.warnings)

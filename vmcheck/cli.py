@@ -111,7 +111,7 @@ def record(
                                         password_env=password_env, security=security, mode=mode, cert=cert,
                                         key=key, duration=duration, until_program_end=until_program_end,
                                         node_map=node_map, program=program, force=force):
-            Console().print(line)
+            Console().print(line, markup=False, highlight=False)
         return
     assert nc is not None
     if setup is None:

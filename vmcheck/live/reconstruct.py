@@ -24,7 +24,7 @@ from typing import Final
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
+from scipy.spatial import cKDTree  # type: ignore[import-untyped]  # scipy ships no stubs
 
 from vmcheck.live.controller_run import ControllerData, run_on_controller
 from vmcheck.nc.program import Dialect

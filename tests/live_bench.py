@@ -63,6 +63,7 @@ class SimThread:
 
     def stop(self) -> None:
         self._quit.set()
+        self.loop.call_soon_threadsafe(setattr, self.sim, "abort", True)
         self.thread.join(30)
 
 

@@ -179,3 +179,40 @@ def test_server_restart_mid_recording_loses_nothing_outside_the_gap(tmp_path: Pa
         f for f in result.findings if f.kind in (FindingKind.PATH_MISMATCH, FindingKind.TOOL_MISMATCH)
     ]
     assert any("gap" in w for w in result.warnings)
+
+
+def test_watch_stops_the_virtual_840d_before_a_programmed_crash(tmp_path: Path) -> None:
+    from vmcheck.live.controller_run import controller_data_from_tools
+    from vmcheck.live.nodemap import load_node_map
+    from vmcheck.live.server import serve_program
+    from vmcheck.pipeline.live import watch
+    from vmcheck.setup import load_setup
+
+    crash = Path(__file__).parent / "data" / "live" / "crash.mpf"
+    setup = load_setup(SETUP)
+    nodes = load_node_map()
+    served = serve_program(crash, setup, controller_data_from_tools(setup.tools, setup), nodes)
+    out = tmp_path / "watch.mcap"
+    # a quarter of real time: OPC UA's 100 ms samples, the publish and the write must all fit into the
+    # 0.34 s the rapid takes from its start to the block
+    with running_sim(served, nodes, speed=0.25) as sim:
+        result = watch(
+            sim.sim.url,
+            SETUP,
+            out,
+            user="OpcUaClient",
+            password="secret",
+            reaction_s=0.5,
+            duration_s=30,
+            exit_after_stop_s=0.5,
+            program=crash,
+        )
+        held_at = sim.sim.held_at
+    assert result.stats.stop_reason.startswith("line 9: programmed crash: rapid into the stock")
+    assert held_at is not None
+    # where the machine stood when the stop took effect: the tool tip still above the block (top Z0)
+    tip_z = served.mcs[held_at, 2] - setup.work_offset_mcs("G54")[2] - setup.tools["1"].gauge_length_mm
+    assert tip_z > 0.0
+    rec = read_recording(out)
+    stops = [e for e in rec.events if e.kind == "watch_stop"]
+    assert len(stops) == 1 and "/Plc/DB21.DBX7.3" in stops[0].text and "rapid into the stock" in stops[0].text

@@ -161,6 +161,38 @@ def sim_840d_command(
              announce=lambda line: print(line, flush=True))
 
 
+@app.command("watch")
+def watch_command(
+    url: Annotated[str, typer.Argument(help="The controller: opc.tcp://HOST:4840.")],
+    setup: Annotated[Path, typer.Option("--setup", help="Setup file (TOML).")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="The recording to write (.mcap).")],
+    user: Annotated[str | None, typer.Option("--user", help="OPC UA user name.")] = None,
+    password_env: Annotated[
+        str | None, typer.Option("--password-env", help="Environment variable holding the password.")
+    ] = None,
+    reaction_ms: Annotated[
+        float, typer.Option("--reaction-ms", help="Look-ahead: time until a stop takes effect.", min=1)
+    ] = 500.0,
+    duration: Annotated[
+        float | None, typer.Option("--duration", help="Watch this many seconds.", min=0)
+    ] = None,
+    until_program_end: Annotated[
+        bool, typer.Option("--until-program-end", help="Stop watching when the program ends.")
+    ] = False,
+    node_map: Annotated[Path | None, typer.Option("--node-map", help="Node map file.")] = None,
+    program: Annotated[Path | None, typer.Option("--program", help="The program (attached).")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output file.")] = False,
+) -> None:
+    """Watch a running machine: look ahead over the reaction time and stop it before a collision."""
+    from vmcheck.pipeline.live import password_from_env, watch
+
+    result = watch(url, setup, out, user=user, password=password_from_env(password_env),
+                   reaction_s=reaction_ms / 1000.0, duration_s=duration, until_program_end=until_program_end,
+                   node_map=node_map, program=program, overwrite=force)
+    for line in result.notes:
+        Console().print(line, markup=False, highlight=False)
+
+
 @app.command("verify")
 def verify_command(
     input_path: Annotated[

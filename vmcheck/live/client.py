@@ -37,7 +37,7 @@ from vmcheck.live.nodemap import (
 )
 from vmcheck.live.sampling import Collected, Sampler
 from vmcheck.recording import RecordingWriter
-from vmcheck.types import ToolOffset
+from vmcheck.types import AxisStream, ToolOffset
 
 __all__ = ["Connection", "RecordStats", "StopCondition", "connect", "record_session"]
 
@@ -78,6 +78,7 @@ class RecordStats:
     reconnects: int = 0
     tools: list[str] = field(default_factory=list)
     program_ended: bool = False
+    stop_reason: str = ""
     notes: list[str] = field(default_factory=list)
 
 
@@ -218,6 +219,10 @@ class _Session:
                 extra.append((m.work_offset(name, i), ("work_offset", name, str(i))))
         await self.monitor_other(extra)
 
+    async def write_stop(self) -> None:
+        """Write true to the node map's stop node (NC stop / feed hold through the PLC)."""
+        await self.node(self.nodes.stop).write_value(ua.DataValue(ua.Variant(True, ua.VariantType.Boolean)))
+
     async def read_into_collected(self, paths: list[str]) -> None:
         """Read `paths` now and add their values as if notified (handles must be monitored already)."""
         sub = self.sub
@@ -261,7 +266,8 @@ async def record_session(
     publish_ms: float | None = None,
     round_s: float = 0.25,
     reconnect_max_s: float = 5.0,
-    on_round: Callable[[], None] | None = None,
+    on_piece: Callable[[AxisStream], str | None] | None = None,
+    exit_after_stop_s: float | None = None,
 ) -> RecordStats:
     """Record from `conn` into `writer` until `stop`; reconnect on loss. The caller closes the writer."""
     stats = RecordStats()
@@ -320,6 +326,10 @@ async def record_session(
                 writer.add_event(t1, "reconnect", "recording resumed")
             writer.write(piece)
             stats.samples += len(piece)
+            if on_piece is not None and not stop_request:
+                reason = on_piece(piece)
+                if reason is not None:
+                    stop_request.append((int(piece.t_ns[-1]), reason))
             if session is not None:
                 for pair in {(int(a), int(b)) for a, b in zip(piece.tool, piece.edge, strict=True) if a >= 0}:
                     number = piece.tool_ids[pair[0]]
@@ -375,6 +385,8 @@ async def record_session(
             stats.tools = sorted({o.tool_id for o in rows}, key=int)
 
     pending: list[tuple[int, int, int]] = []
+    stop_request: list[tuple[int, str]] = []
+    stopped_at = 0.0
     gap_reason: list[str] = []
     session: _Session | None = await open_session()  # the first connection must succeed
     delay = 0.2
@@ -386,8 +398,18 @@ async def record_session(
             while pending:
                 t, d, t_ns = pending.pop()
                 await read_tool(session, t, d, t_ns)
-            if on_round is not None:
-                on_round()
+            if stop_request and not stats.stop_reason:
+                t_stop, reason = stop_request[0]
+                stats.stop_reason = reason
+                await session.write_stop()
+                writer.add_event(t_stop, "watch_stop", f"stop written to {nodes.stop}: {reason}")
+                stopped_at = time.monotonic()
+            if (
+                exit_after_stop_s is not None
+                and stats.stop_reason
+                and time.monotonic() - stopped_at >= exit_after_stop_s
+            ):
+                break
             if stop.until_program_end and stats.program_ended:
                 break
             if not session.lost.is_set():

@@ -210,6 +210,8 @@ class Virtual840D:
         self.clock = _Clock()
         self.epoch = dt.datetime.now(dt.UTC).replace(microsecond=0)
         self.stop_requests = 0
+        self.abort = False  # set (from the loop's thread) to end `run` even while held
+        self.held_at: int | None = None  # the sample index where a stop first took effect
         self._server: Server | None = None
         self._ids: dict[str, ua.NodeId] = {}
         self._last: dict[str, Any] = {}
@@ -302,7 +304,7 @@ class Virtual840D:
             await asyncio.sleep(0.2)  # the recorder reads its first values after subscribing
         period = self.sample_s / self.speed
         due = time.perf_counter()
-        while True:
+        while not self.abort:
             held = await self._held()
             if not held and self.clock.sample < n - 1:
                 self.clock.sample += 1
@@ -321,6 +323,8 @@ class Virtual840D:
         value = variant.Value if variant is not None else False
         if value:
             self.stop_requests += 1
+            if self.held_at is None:
+                self.held_at = self.clock.sample
         return bool(value)
 
     async def _publish(self, k: int, *, force: bool = False, held: bool = False) -> None:

@@ -25,8 +25,18 @@ from vmcheck.pipeline.outputs import refuse_inputs_as_output
 from vmcheck.pipeline.record import attach_setup
 from vmcheck.recording import RecordingWriter, program_attachment_name
 from vmcheck.setup import load_setup
+from vmcheck.types import AxisStream
 
-__all__ = ["NODE_MAP_ATTACHMENT", "LiveRecordResult", "password_from_env", "record_opcua", "sim_840d"]
+__all__ = [
+    "NODE_MAP_ATTACHMENT",
+    "LiveRecordResult",
+    "live_record_command",
+    "parse_xyz",
+    "password_from_env",
+    "record_opcua",
+    "sim_840d",
+    "watch",
+]
 
 NODE_MAP_ATTACHMENT = "controller/opcua_nodes.toml"
 
@@ -155,6 +165,9 @@ def record_opcua(
     overwrite: bool = False,
     publish_ms: float | None = None,
     stop: asyncio.Event | None = None,
+    on_piece: Callable[[AxisStream], str | None] | None = None,
+    exit_after_stop_s: float | None = None,
+    round_s: float = 0.25,
 ) -> LiveRecordResult:
     """Record a live controller into `out` (see `vmcheck.live.client`).
 
@@ -200,7 +213,17 @@ def record_opcua(
             if program is not None and text is not None:
                 writer.attach(program_attachment_name(program.name), text.encode("utf-8"), "text/plain")
             with _stop_on_signals(cond.stop.set):
-                stats = await record_session(conn, nodes, writer, axes, cond, publish_ms=publish_ms)
+                stats = await record_session(
+                    conn,
+                    nodes,
+                    writer,
+                    axes,
+                    cond,
+                    publish_ms=publish_ms,
+                    on_piece=on_piece,
+                    exit_after_stop_s=exit_after_stop_s,
+                    round_s=round_s,
+                )
             ok = True
             return stats
         finally:
@@ -272,3 +295,66 @@ def live_record_command(
         f"tools {' '.join(s.tools) or '-'}" + (", program ended" if s.program_ended else "")
     ]
     return lines + result.notes
+
+
+def watch(
+    url: str,
+    setup_path: Path,
+    out: Path,
+    *,
+    user: str | None = None,
+    password: str | None = None,
+    reaction_s: float = 0.5,
+    duration_s: float | None = None,
+    until_program_end: bool = False,
+    exit_after_stop_s: float | None = None,
+    node_map: Path | None = None,
+    program: Path | None = None,
+    overwrite: bool = False,
+) -> LiveRecordResult:
+    """`vmcheck watch`: record as `record_opcua` does and check each new sample's look-ahead
+    (`vmcheck.live.watch.Lookahead`); on imminent trouble write the stop node and record why."""
+    from vmcheck.live.watch import Lookahead
+
+    setup = load_setup(setup_path)
+    path = None
+    if program is not None:  # look ahead along the program where the machine runs it, not straight on
+        from vmcheck.live.controller_run import run_on_controller
+        from vmcheck.nc.program import dialect_for
+
+        path = run_on_controller(
+            read_program(program),
+            file=program.name,
+            setup=setup,
+            data=controller_data_from_tools(setup.tools, setup),
+            dialect=dialect_for(program),
+            search_dirs=[program.parent],
+        ).stream
+    look = Lookahead(setup, reaction_s=reaction_s, path=path)
+    found: list[str] = []
+
+    def check(piece: AxisStream) -> str | None:
+        hit = look.check(piece)
+        if hit is None:
+            return None
+        found.append(f"line {hit.line}: {hit.reason}")
+        return found[-1]
+
+    result = record_opcua(
+        url,
+        out,
+        user=user,
+        password=password,
+        duration_s=duration_s,
+        until_program_end=until_program_end,
+        node_map=node_map,
+        setup_path=setup_path,
+        program=program,
+        overwrite=overwrite,
+        on_piece=check,
+        exit_after_stop_s=exit_after_stop_s,
+        publish_ms=100.0,
+        round_s=0.05,
+    )
+    notes = [f"STOP written: {found[0]}"] if found else ["no imminent collision"]
+    return LiveRecordResult(result.path, result.stats, notes + result.notes)

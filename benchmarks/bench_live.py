@@ -1,0 +1,156 @@
+"""Live recorder benchmark: CPU of `vmcheck record --opcua` at the 840D sl server maximum, 1000 samples/s.
+
+A virtual 840D in a child process (its CPU does not count) serves 10 axes that all move, each updated
+100 times a second: 1000 item samples per second, the whole-server limit of an 840D sl (reference §1.3),
+on the node ids of the bundled node map. In this process the recorder subscribes and writes a recording
+for `WINDOW_S` seconds; its CPU is process time ÷ wall time (asyncua's decoding, the sampler, the writer
+and its flush thread: everything the recorder costs). Goal (issue 8): ≤ 5 % of one core.
+
+Baseline, same run, same server: a naive recorder that takes asyncua's per-notification callback (one
+task per value) and hands the writer one sample per notification, as a first implementation would.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from vmcheck.live.client import Connection, StopCondition, connect, record_session  # noqa: E402
+from vmcheck.live.nodemap import CHANNEL_ITEMS, NodeMap, load_node_map, node_id  # noqa: E402
+from vmcheck.live.server import ServedProgram, Virtual840D  # noqa: E402
+from vmcheck.recording import RecordingWriter  # noqa: E402
+from vmcheck.types import AxisStream  # noqa: E402
+
+GOAL_CPU = 0.05
+AXES = 10
+RATE_HZ = 100.0
+WINDOW_S = 8.0
+SERVE_S = 40.0
+logging.getLogger("asyncua").setLevel(logging.CRITICAL)
+
+
+def served(nodes: NodeMap, seconds: float) -> ServedProgram:
+    """10 axes on sines of different periods, sampled at RATE_HZ: every item changes at every sample."""
+    k = int(seconds * RATE_HZ)
+    t = np.arange(k) / RATE_HZ
+    mcs = np.column_stack([100.0 * np.sin(2 * np.pi * t / (3.0 + a)) + a for a in range(AXES)])
+    values: dict[str, list[Any]] = {
+        name: [0.0 if kind == "double" else 0 if kind == "int" else ""] * k
+        for name, kind in CHANNEL_ITEMS.items()
+    }
+    values["status"] = [3] * k
+    values["program"] = ["BENCH.MPF"] * k
+    return ServedProgram((t * 1e9).astype(np.int64), mcs, values, {}, tuple(f"A{a + 1}" for a in range(AXES)))
+
+
+def serve(port: int) -> int:
+    nodes = load_node_map()
+
+    async def main() -> None:
+        sim = Virtual840D(
+            served(nodes, SERVE_S), nodes, port=port, speed=1.0, sample_s=1.0 / RATE_HZ, start="now"
+        )
+        await sim.start_opcua()
+        print("ready", flush=True)
+        await sim.run()
+
+    asyncio.run(main())
+    return 0
+
+
+async def vmcheck_recorder(url: str, out: Path, axes: tuple[str, ...]) -> tuple[float, float, int]:
+    nodes = load_node_map()
+    with RecordingWriter(out, source="opcua", overwrite=True) as w:
+        stop = StopCondition(duration_s=WINDOW_S)
+        c0, t0 = time.process_time(), time.perf_counter()
+        stats = await record_session(Connection(url), nodes, w, axes, stop)
+        cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+    return cpu, wall, stats.notifications
+
+
+async def naive_recorder(url: str, out: Path, axes: tuple[str, ...]) -> tuple[float, float, int]:
+    """asyncua's handler per notification, one writer call per sample (hold-last-value in a dict)."""
+    nodes = load_node_map()
+    client = await connect(Connection(url))
+    ns = await client.get_namespace_index(nodes.namespace_uri)
+    state = np.zeros(len(axes))
+    count = [0]
+    with RecordingWriter(out, source="opcua", overwrite=True) as w:
+        index = {node_id(nodes.axis("mcs", i + 1), ns): i for i in range(len(axes))}
+
+        class Handler:
+            def datachange_notification(self, node: Any, val: Any, data: Any) -> None:
+                i = index.get(node.nodeid)
+                if i is None:
+                    return
+                state[i] = float(val)
+                t = data.monitored_item.Value.SourceTimestamp
+                w.write(AxisStream.from_positions([int(t.timestamp() * 1e9)], axes, state[None, :].copy()))
+                count[0] += 1
+
+        c0, t0 = time.process_time(), time.perf_counter()
+        sub = await client.create_subscription(nodes.sampling_ms, Handler())
+        await sub.subscribe_data_change(
+            [client.get_node(k) for k in index],
+            queuesize=nodes.queue_size,
+            sampling_interval=nodes.sampling_ms,
+        )
+        await asyncio.sleep(WINDOW_S)
+        await client.disconnect()
+        cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+    return cpu, wall, count[0]
+
+
+def main() -> int:
+    if "--serve" in sys.argv:
+        return serve(int(sys.argv[sys.argv.index("--serve") + 1]))
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    server = subprocess.Popen(
+        [sys.executable, __file__, "--serve", str(port)], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert server.stdout is not None
+        if server.stdout.readline().strip() != "ready":
+            print("the virtual 840D did not start")
+            return 1
+        url = f"opc.tcp://127.0.0.1:{port}/"
+        axes = tuple(f"A{a + 1}" for a in range(AXES))
+        with tempfile.TemporaryDirectory() as tmp:
+            cpu, wall, n = asyncio.run(vmcheck_recorder(url, Path(tmp) / "a.mcap", axes))
+            bcpu, bwall, bn = asyncio.run(naive_recorder(url, Path(tmp) / "b.mcap", axes))
+    finally:
+        server.terminate()
+        server.wait(10)
+    rate, share = n / wall, cpu / wall
+    brate, bshare = bn / bwall, bcpu / bwall
+    print(
+        f"virtual 840D: {AXES} axes × {RATE_HZ:.0f} Hz = {AXES * RATE_HZ:.0f} samples/s (server maximum), "
+        f"{WINDOW_S:.0f} s window"
+    )
+    print(f"{'':28s}{'received/s':>12s}{'CPU':>8s}{'µs/value':>10s}")
+    print(f"{'vmcheck recorder':28s}{rate:12.0f}{share * 100:7.1f}%{cpu / max(n, 1) * 1e6:10.1f}")
+    print(f"{'naive (sample per call)':28s}{brate:12.0f}{bshare * 100:7.1f}%{bcpu / max(bn, 1) * 1e6:10.1f}")
+    ok = share <= GOAL_CPU and rate >= 0.9 * AXES * RATE_HZ
+    print(
+        f"goal ≤ {GOAL_CPU * 100:.0f} % of one core at ≥ 90 % of the served rate: {'met' if ok else 'MISSED'}; "
+        f"{(bcpu / max(bn, 1)) / (cpu / max(n, 1)):.1f}x less CPU per value than the baseline"
+    )
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -25,11 +25,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from vmcheck.live.client import Connection, StopCondition, connect, record_session  # noqa: E402
-from vmcheck.live.nodemap import CHANNEL_ITEMS, NodeMap, load_node_map, node_id  # noqa: E402
-from vmcheck.live.server import ServedProgram, Virtual840D  # noqa: E402
-from vmcheck.recording import RecordingWriter  # noqa: E402
-from vmcheck.types import AxisStream  # noqa: E402
+from vmcheck.live.client import Connection, StopCondition, connect, record_session
+from vmcheck.live.nodemap import CHANNEL_ITEMS, NodeMap, load_node_map, node_id
+from vmcheck.live.server import ServedProgram, Virtual840D
+from vmcheck.recording import RecordingWriter
+from vmcheck.types import AxisStream
 
 GOAL_CPU = 0.05
 AXES = 10
@@ -146,7 +146,8 @@ def main() -> int:
     print(f"{'naive (sample per call)':28s}{brate:12.0f}{bshare * 100:7.1f}%{bcpu / max(bn, 1) * 1e6:10.1f}")
     ok = share <= GOAL_CPU and rate >= 0.9 * AXES * RATE_HZ
     print(
-        f"goal ≤ {GOAL_CPU * 100:.0f} % of one core at ≥ 90 % of the served rate: {'met' if ok else 'MISSED'}; "
+        f"goal ≤ {GOAL_CPU * 100:.0f} % of one core at ≥ 90 % of the served rate: "
+        f"{'met' if ok else 'MISSED'}; "
         f"{(bcpu / max(bn, 1)) / (cpu / max(n, 1)):.1f}x less CPU per value than the baseline"
     )
     return 0 if ok else 1

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import functools
 import socket
 import threading
 from collections.abc import Iterator
@@ -87,7 +88,7 @@ def running_sim(
     served: ServedProgram,
     nodes: NodeMap,
     *,
-    speed: float = 40.0,
+    speed: float = 60.0,
     user: str | None = "OpcUaClient",
     password: str | None = "secret",
     start: str = "subscribe",

@@ -216,3 +216,42 @@ def test_watch_stops_the_virtual_840d_before_a_programmed_crash(tmp_path: Path) 
     rec = read_recording(out)
     stops = [e for e in rec.events if e.kind == "watch_stop"]
     assert len(stops) == 1 and "/Plc/DB21.DBX7.3" in stops[0].text and "rapid into the stock" in stops[0].text
+
+
+def test_cli_sim_840d_and_record_stopped_by_ctrl_c(tmp_path: Path) -> None:
+    """Both commands as a user runs them: `vmcheck sim-840d` in one process, `vmcheck record --opcua` in
+    another, ended by Ctrl-C (SIGINT): the file is finished (footer, index), exit code 0."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    port = free_port()
+    env = {**os.environ, "VMCHECK_TEST_PW": "secret", "PYTHONPATH": str(POCKET.parent.parent)}
+    cli = [sys.executable, "-c", "from vmcheck.cli import main; main()"]
+    sim = subprocess.Popen([*cli, "sim-840d", str(POCKET / "pocket.mpf"), "--setup", str(SETUP), "--port",
+                            str(port), "--speed", "20", "--user", "OpcUaClient", "--password", "secret",
+                            "--exit-after", "30"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                           env=env)
+    out = tmp_path / "run.mcap"
+    try:
+        assert sim.stdout is not None
+        line = sim.stdout.readline()
+        assert f"at opc.tcp://127.0.0.1:{port}/" in line, line + (sim.stderr.read() if sim.stderr else "")
+        rec = subprocess.Popen([*cli, "record", "--opcua", f"opc.tcp://127.0.0.1:{port}/", "-o", str(out),
+                                "--user", "OpcUaClient", "--password-env", "VMCHECK_TEST_PW", "--duration",
+                                "0", "--setup", str(SETUP), "--program", str(POCKET / "pocket.mpf")],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and (not out.exists() or len(read_recording(out).stream) < 50):
+            time.sleep(0.2)
+        rec.send_signal(signal.SIGINT)
+        stdout, stderr = rec.communicate(timeout=30)
+    finally:
+        sim.terminate()
+        sim.wait(10)
+    assert rec.returncode == 0, stderr
+    assert "wrote" in stdout and "samples" in stdout
+    recording = read_recording(out)
+    assert not recording.truncated and len(recording.stream) >= 50
+    assert "program/pocket.mpf" in recording.attachments and "setup/setup.toml" in recording.attachments

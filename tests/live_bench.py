@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import functools
 import socket
 import threading
 from collections.abc import Iterator
@@ -92,8 +91,20 @@ def running_sim(
     user: str | None = "OpcUaClient",
     password: str | None = "secret",
     start: str = "subscribe",
+    cert: Path | None = None,
+    key: Path | None = None,
 ) -> Iterator[SimThread]:
-    sim = Virtual840D(served, nodes, port=free_port(), speed=speed, user=user, password=password, start=start)
+    sim = Virtual840D(
+        served,
+        nodes,
+        port=free_port(),
+        speed=speed,
+        user=user,
+        password=password,
+        start=start,
+        cert=cert,
+        key=key,
+    )
     st = SimThread(sim).start()
     try:
         yield st

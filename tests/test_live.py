@@ -229,19 +229,58 @@ def test_cli_sim_840d_and_record_stopped_by_ctrl_c(tmp_path: Path) -> None:
     port = free_port()
     env = {**os.environ, "VMCHECK_TEST_PW": "secret", "PYTHONPATH": str(POCKET.parent.parent)}
     cli = [sys.executable, "-c", "from vmcheck.cli import main; main()"]
-    sim = subprocess.Popen([*cli, "sim-840d", str(POCKET / "pocket.mpf"), "--setup", str(SETUP), "--port",
-                            str(port), "--speed", "20", "--user", "OpcUaClient", "--password", "secret",
-                            "--exit-after", "30"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                           env=env)
+    sim = subprocess.Popen(
+        [
+            *cli,
+            "sim-840d",
+            str(POCKET / "pocket.mpf"),
+            "--setup",
+            str(SETUP),
+            "--port",
+            str(port),
+            "--speed",
+            "20",
+            "--user",
+            "OpcUaClient",
+            "--password",
+            "secret",
+            "--exit-after",
+            "30",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     out = tmp_path / "run.mcap"
     try:
         assert sim.stdout is not None
         line = sim.stdout.readline()
         assert f"at opc.tcp://127.0.0.1:{port}/" in line, line + (sim.stderr.read() if sim.stderr else "")
-        rec = subprocess.Popen([*cli, "record", "--opcua", f"opc.tcp://127.0.0.1:{port}/", "-o", str(out),
-                                "--user", "OpcUaClient", "--password-env", "VMCHECK_TEST_PW", "--duration",
-                                "0", "--setup", str(SETUP), "--program", str(POCKET / "pocket.mpf")],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        rec = subprocess.Popen(
+            [
+                *cli,
+                "record",
+                "--opcua",
+                f"opc.tcp://127.0.0.1:{port}/",
+                "-o",
+                str(out),
+                "--user",
+                "OpcUaClient",
+                "--password-env",
+                "VMCHECK_TEST_PW",
+                "--duration",
+                "0",
+                "--setup",
+                str(SETUP),
+                "--program",
+                str(POCKET / "pocket.mpf"),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and (not out.exists() or len(read_recording(out).stream) < 50):
             time.sleep(0.2)
@@ -255,3 +294,35 @@ def test_cli_sim_840d_and_record_stopped_by_ctrl_c(tmp_path: Path) -> None:
     recording = read_recording(out)
     assert not recording.truncated and len(recording.stream) >= 50
     assert "program/pocket.mpf" in recording.attachments and "setup/setup.toml" in recording.attachments
+
+
+def test_basic256sha256_sign_and_encrypt(tmp_path: Path) -> None:
+    """The security flags against a server with a certificate: a signed and encrypted session records."""
+    import asyncio
+
+    from asyncua.crypto.cert_gen import setup_self_signed_certificate
+    from cryptography.x509.oid import ExtendedKeyUsageOID
+
+    def make(name: str, uri: str, use: object) -> tuple[Path, Path]:
+        key, cert = tmp_path / f"{name}.pem", tmp_path / f"{name}.der"
+        asyncio.run(setup_self_signed_certificate(key, cert, uri, "localhost", [use], {"commonName": name}))
+        return cert, key
+
+    server_cert, server_key = make("server", "urn:vmcheck:virtual-840d", ExtendedKeyUsageOID.SERVER_AUTH)
+    client_cert, client_key = make("client", "urn:vmcheck:recorder", ExtendedKeyUsageOID.CLIENT_AUTH)
+    served, nodes = served_pocket()
+    out = tmp_path / "run.mcap"
+    with running_sim(served, nodes, cert=server_cert, key=server_key) as sim:
+        result = record_opcua(
+            sim.sim.url,
+            out,
+            user="OpcUaClient",
+            password="secret",
+            security="Basic256Sha256",
+            mode="SignAndEncrypt",
+            cert=client_cert,
+            key=client_key,
+            until_program_end=True,
+            duration_s=60,
+        )
+    assert result.stats.program_ended and len(read_recording(out).stream) >= len(served.t_ns) - 3

@@ -151,13 +151,17 @@ def sim_840d_command(
     exit_after: Annotated[
         float | None, typer.Option("--exit-after", help="Exit this many seconds after program end.", min=0)
     ] = None,
+    cert: Annotated[
+        Path | None, typer.Option("--cert", help="Server certificate: also offer Basic256Sha256.")
+    ] = None,
+    key: Annotated[Path | None, typer.Option("--key", help="The server certificate's private key.")] = None,
 ) -> None:
     """A virtual SINUMERIK 840D: serves a program's run over OPC UA on the real controller's node ids."""
     from vmcheck.pipeline.live import parse_xyz, sim_840d
 
     sim_840d(program, setup, host=host, port=port, speed=speed, user=user, password=password,
              tool_offsets=tool_offsets, node_map=node_map, start="now" if start_now else "subscribe",
-             drf_mm=parse_xyz(drf, "--drf"), linger_s=exit_after,
+             drf_mm=parse_xyz(drf, "--drf"), linger_s=exit_after, cert=cert, key=key,
              announce=lambda line: print(line, flush=True))
 
 

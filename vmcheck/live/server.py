@@ -186,6 +186,7 @@ class Virtual840D:
         speed: machine seconds per wall second.
         sample_s: machine time between published samples.
         user, password: the one account the server accepts (None: any session, as a test server).
+        cert, key: the server's certificate (DER or PEM) and private key: also offer Basic256Sha256.
         start: "subscribe" starts the program when the first client subscribes, "now" at once.
     """
 
@@ -201,8 +202,11 @@ class Virtual840D:
         user: str | None = None,
         password: str | None = None,
         start: str = "subscribe",
+        cert: Path | None = None,
+        key: Path | None = None,
     ) -> None:
         self.served, self.nodes = served, nodes
+        self.cert, self.key = cert, key
         self.host, self.port = host, port
         self.speed, self.sample_s = float(speed), float(sample_s)
         self._users = _Users(user, password)
@@ -234,7 +238,16 @@ class Virtual840D:
         await server.init()
         server.set_endpoint(self.url)
         server.set_server_name("vmcheck virtual SINUMERIK 840D sl")
-        server.set_security_policy([ua.SecurityPolicyType.NoSecurity])
+        policies = [ua.SecurityPolicyType.NoSecurity]
+        if self.cert is not None and self.key is not None:
+            # with a server certificate: Basic256Sha256 Sign and SignAndEncrypt as well (reference §1.2)
+            await server.load_certificate(str(self.cert))
+            await server.load_private_key(str(self.key))
+            policies += [
+                ua.SecurityPolicyType.Basic256Sha256_Sign,
+                ua.SecurityPolicyType.Basic256Sha256_SignAndEncrypt,
+            ]
+        server.set_security_policy(policies)
         server.iserver.set_user_manager(self._users)  # type: ignore[arg-type]
         if self._users._user is not None:
             server.set_identity_tokens([ua.UserNameIdentityToken])

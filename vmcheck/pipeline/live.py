@@ -88,6 +88,8 @@ def sim_840d(
     drf_mm: tuple[float, float, float] = (0.0, 0.0, 0.0),
     linger_s: float | None = None,
     announce: Callable[[str], None] = print,
+    cert: Path | None = None,
+    key: Path | None = None,
 ) -> int:
     """Serve `program` run on the setup's machine until the program ends and `linger_s` more seconds have
     passed (None: until Ctrl-C). Returns the number of stop requests honoured."""
@@ -114,6 +116,8 @@ def sim_840d(
             user=user,
             password=password,
             start=start,
+            cert=cert,
+            key=key,
         )
         done = asyncio.Event()
         await v.start_opcua()

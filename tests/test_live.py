@@ -13,6 +13,7 @@ import pytest
 
 from tests.live_bench import POCKET, free_port, running_sim, served_pocket
 from vmcheck.cli import EXIT_BAD_INPUT, run
+from vmcheck.errors import RecordingError
 from vmcheck.pipeline.live import record_opcua
 from vmcheck.pipeline.verify import verify
 from vmcheck.recording import read_recording
@@ -33,6 +34,14 @@ def _record(url: str, out: Path, program: Path, **kw: object) -> None:
         program=program,
         **kw,
     )  # type: ignore[arg-type]
+
+
+def _samples_on_disk(path: Path) -> int:
+    """Samples a recording being written has on disk so far (0 before its header is there)."""
+    try:
+        return len(read_recording(path).stream)
+    except RecordingError:
+        return 0
 
 
 def _kinds_lines(findings: list) -> set[tuple[str, int]]:  # type: ignore[type-arg]
@@ -282,7 +291,7 @@ def test_cli_sim_840d_and_record_stopped_by_ctrl_c(tmp_path: Path) -> None:
             env=env,
         )
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and (not out.exists() or len(read_recording(out).stream) < 50):
+        while time.monotonic() < deadline and _samples_on_disk(out) < 50:
             time.sleep(0.2)
         rec.send_signal(signal.SIGINT)
         stdout, stderr = rec.communicate(timeout=30)

@@ -158,7 +158,10 @@ def test_server_restart_mid_recording_loses_nothing_outside_the_gap(tmp_path: Pa
         def restart() -> None:
             while sim.sim.clock.sample < len(served.t_ns) // 3:
                 time.sleep(0.01)
-            seen_mid.append(len(read_recording(out).stream))  # on disk while recording (flushed ≤ 1 s)
+            waited = time.monotonic()  # on disk while recording: the writer flushes at least every second
+            while _samples_on_disk(out) == 0 and time.monotonic() - waited < 2.0:
+                time.sleep(0.05)
+            seen_mid.append(_samples_on_disk(out))
             sim.restart(0.6)
 
         th = threading.Thread(target=restart, daemon=True)

@@ -178,13 +178,15 @@ def watch_command(
         float, typer.Option("--reaction-ms", help="Look-ahead: time until a stop takes effect.", min=1)
     ] = 500.0,
     duration: Annotated[
-        float | None, typer.Option("--duration", help="Watch this many seconds.", min=0)
+        float | None, typer.Option("--duration", help="Watch this long, s (default: until Ctrl-C).", min=0)
     ] = None,
     until_program_end: Annotated[
         bool, typer.Option("--until-program-end", help="Stop watching when the program ends.")
     ] = False,
     node_map: Annotated[Path | None, typer.Option("--node-map", help="Node map file.")] = None,
-    program: Annotated[Path | None, typer.Option("--program", help="The program (attached).")] = None,
+    program: Annotated[
+        Path | None, typer.Option("--program", help="The running program: look ahead along it.")
+    ] = None,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output file.")] = False,
 ) -> None:
     """Watch a running machine: look ahead over the reaction time and stop it before a collision."""

@@ -349,7 +349,7 @@ def watch(
         out,
         user=user,
         password=password,
-        duration_s=duration_s,
+        duration_s=duration_s if duration_s is not None or until_program_end else 0.0,  # 0: until Ctrl-C
         until_program_end=until_program_end,
         node_map=node_map,
         setup_path=setup_path,

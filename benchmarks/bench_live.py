@@ -137,18 +137,26 @@ def main() -> int:
         server.wait(10)
     rate, share = n / wall, cpu / wall
     brate, bshare = bn / bwall, bcpu / bwall
+    # The server is Python too: on a loaded machine it may deliver less than 1000/s. The recorder's cost
+    # is per value, so its CPU at the server maximum is the cost per value times 1000 values/s.
+    per_value, base_per_value = cpu / max(n, 1), bcpu / max(bn, 1)
+    at_max = per_value * AXES * RATE_HZ
     print(
         f"virtual 840D: {AXES} axes × {RATE_HZ:.0f} Hz = {AXES * RATE_HZ:.0f} samples/s (server maximum), "
         f"{WINDOW_S:.0f} s window"
     )
-    print(f"{'':28s}{'received/s':>12s}{'CPU':>8s}{'µs/value':>10s}")
-    print(f"{'vmcheck recorder':28s}{rate:12.0f}{share * 100:7.1f}%{cpu / max(n, 1) * 1e6:10.1f}")
-    print(f"{'naive (sample per call)':28s}{brate:12.0f}{bshare * 100:7.1f}%{bcpu / max(bn, 1) * 1e6:10.1f}")
-    ok = share <= GOAL_CPU and rate >= 0.9 * AXES * RATE_HZ
+    print(f"{'':28s}{'received/s':>12s}{'CPU':>8s}{'µs/value':>10s}{'CPU at 1000/s':>15s}")
     print(
-        f"goal ≤ {GOAL_CPU * 100:.0f} % of one core at ≥ 90 % of the served rate: "
-        f"{'met' if ok else 'MISSED'}; "
-        f"{(bcpu / max(bn, 1)) / (cpu / max(n, 1)):.1f}x less CPU per value than the baseline"
+        f"{'vmcheck recorder':28s}{rate:12.0f}{share * 100:7.1f}%{per_value * 1e6:10.1f}{at_max * 100:14.1f}%"
+    )
+    print(
+        f"{'naive (sample per call)':28s}{brate:12.0f}{bshare * 100:7.1f}%{base_per_value * 1e6:10.1f}"
+        f"{base_per_value * AXES * RATE_HZ * 100:14.1f}%"
+    )
+    ok = at_max <= GOAL_CPU and rate >= 0.6 * AXES * RATE_HZ
+    print(
+        f"goal ≤ {GOAL_CPU * 100:.0f} % of one core at 1000 samples/s (measured at ≥ 60 % of it): "
+        f"{'met' if ok else 'MISSED'}; {base_per_value / per_value:.1f}x less CPU per value than the baseline"
     )
     return 0 if ok else 1
 

@@ -128,6 +128,23 @@ class _BatchSubscription(Subscription):
                 values.append(v.Value.Value)
 
 
+class _SourceTimestampsOnly:
+    """The client session, asking for source timestamps only when it creates monitored items.
+
+    asyncua always asks for both; the server timestamp is of no use to the recorder and decoding it
+    costs a tenth of the recorder's CPU (one more DateTime per value)."""
+
+    def __init__(self, session: Any) -> None:
+        self._session = session
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._session, name)
+
+    async def create_monitored_items(self, params: Any) -> Any:
+        params.TimestampsToReturn = ua.TimestampsToReturn.Source
+        return await self._session.create_monitored_items(params)
+
+
 async def connect(conn: Connection, *, watchdog_s: float = 0.5) -> Client:
     """A connected, logged-in client; failures are one-line `ControllerError`s."""
     client = Client(conn.url, timeout=conn.timeout_s, watchdog_intervall=watchdog_s)
@@ -195,7 +212,8 @@ class _Session:
             Priority=0,
             PublishingEnabled=True,
         )
-        sub = _BatchSubscription(self.client.uaclient.session, params, handler=object())  # type: ignore[arg-type]
+        session: Any = _SourceTimestampsOnly(self.client.uaclient.session)
+        sub = _BatchSubscription(session, params, handler=object())  # type: ignore[arg-type]
         sub.collected, sub.handles, sub.by_node = self.collected, {}, {}
         await sub.init()
         self.sub = sub

@@ -25,6 +25,7 @@ LAYER = {
     "removal": 6,
     "checks": 6,
     "collision": 6,  # design.md §2 puts collision among the checks; its own package for its engine
+    "live": 6,  # OPC UA recorder, virtual 840D, trace import, reconstruction: drives nc, writes recordings
     "viz": 7,
     "report": 7,
     "pipeline": 8,

@@ -212,6 +212,16 @@ def test_mutated_iso_programs_through_the_whole_chain(text: str) -> None:
     _check_chain(text, "iso")
 
 
+def test_a_rapid_under_compensation_travels_its_transition_arc() -> None:
+    # found by the whole-chain fuzz test: G0 under G42 gets a transition arc at an outside corner, which
+    # has no feed of its own; it is travelled at rapid speed, not refused as a feed move without F
+    text = COMPENSATED.replace("N80 G2 X0 Y0 I0 J-15", "N80 G0 X-20 Y-20 Z5")
+    _check_chain(text, "sinumerik")
+    moves = interpret_text(text, _chain_context(), file="fuzz.mpf").moves
+    arcs = np.flatnonzero((moves["line"] == 8) & np.isin(moves["kind"], (3, 4)))
+    assert arcs.size == 1 and moves["feed_mm_min"][arcs[0]] == 0.0
+
+
 def test_originals_run_through_the_whole_chain() -> None:
     for text, dialect in ((SINUMERIK, "sinumerik"), (COMPENSATED, "sinumerik"), (ISO, "iso")):
         interpret_text(text, _chain_context(), file="fuzz.mpf", dialect=dialect)  # type: ignore[arg-type]

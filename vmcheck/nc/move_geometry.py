@@ -175,8 +175,11 @@ def move_limits(
     acc = _axis_caps(comp, acc_ax)
     jerk = _axis_caps(comp, jerk_ax)
     feed = np.asarray(moves["feed_mm_min"], np.float64) / 60.0
-    fed = (kind == MoveKind.LINEAR) | geom.is_arc
-    missing = fed & (geom.length > 0) & ~(feed > 0)
+    # An arc without a feed is the transition arc a G0 block travels under G41/G42 (SINUMERIK compensates
+    # rapids too): it runs at the axes' rapid limits like the rest of that block. The interpreter refuses
+    # G1/G2/G3 without F, so a straight feed move without one is a bug here.
+    fed = (kind == MoveKind.LINEAR) | (geom.is_arc & (feed > 0))
+    missing = (kind == MoveKind.LINEAR) & (geom.length > 0) & ~(feed > 0)
     if np.any(missing):
         i = int(np.flatnonzero(missing)[0])
         raise ValueError(f"feed move {i} (line {int(moves['line'][i])}) has no feed")

@@ -191,6 +191,9 @@ def test_server_restart_mid_recording_loses_nothing_outside_the_gap(tmp_path: Pa
         f for f in result.findings if f.kind in (FindingKind.PATH_MISMATCH, FindingKind.TOOL_MISMATCH)
     ]
     assert any("gap" in w for w in result.warnings)
+    # the warning says when, in seconds from the recording's first sample (not the wall-clock epoch)
+    said = float(next(w for w in rec.warnings if w.startswith("gap at t=")).split("=")[1].split()[0])
+    assert said == pytest.approx((gaps[0].t_ns - rec.stream.t_ns[0]) / 1e9, abs=1e-3) and said < 3600
 
 
 def test_watch_stops_the_virtual_840d_before_a_programmed_crash(tmp_path: Path) -> None:

@@ -1,0 +1,147 @@
+"""Cutting force and deflection: closed forms of the cantilever and of Kienzle's mean force, engagement
+from the stock, and the slotting case whose wall error is the analytic tip deflection."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import integrate, special  # type: ignore[import-untyped]
+
+from vmcheck.checks.cutting_force import RADIAL_RATIO, cutting_forces, mean_force
+from vmcheck.checks.deflection import (
+    EFFECTIVE_DIAMETER,
+    cantilever_mm,
+    displacements,
+    machine_compliance_mm_n,
+    tool_compliance_mm_n,
+)
+from vmcheck.files import MemorySource
+from vmcheck.removal.base import ToolPath
+from vmcheck.removal.heightfield import HeightfieldRemover
+from vmcheck.removal.toolpath import tool_shape
+from vmcheck.setup import Setup, setup_from_dict
+from vmcheck.setup.materials import Material
+
+C45 = Material("C45", 2220.0, 0.14, bundled=True)
+
+
+def slot_setup(stock: tuple[list[float], list[float]], *, d: float = 6.0, length: float = 30.0,
+               material: str = "carbide") -> Setup:
+    spec: dict[str, Any] = {
+        "machine": {"model": "dmp45v"},
+        "work_offsets": {"G54": [-300.0, -250.0, -400.0]},
+        "stock": {"box": {"min": stock[0], "max": stock[1]}},
+        "tools": [{"number": 1, "type": "flat", "diameter": d, "flute_length": 15.0, "length": length,
+                   "flutes": 2, "tool_material": material}],
+        "material": {"name": "C45"},
+    }
+    return setup_from_dict(spec, source=MemorySource({}))
+
+
+def line_path(setup: Setup, pts: np.ndarray, feed_mm_min: float, rpm: float) -> ToolPath:
+    s = pts.shape[0] - 1
+    tool = setup.tools.get("1")
+    assert tool is not None
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    t = np.concatenate([[0.0], np.cumsum(seg / (feed_mm_min / 60.0))])
+    return ToolPath(
+        start=pts[:-1].copy(), end=pts[1:].copy(), arc_centre=np.full((s, 3), np.nan),
+        arc_normal=np.zeros((s, 3)), arc_sweep=np.zeros(s), tool=np.zeros(s, np.int16),
+        motion=np.full(s, 2, np.uint8), spindle_rpm=np.full(s, rpm), line=np.arange(1, s + 1, dtype=np.int32),
+        file=np.zeros(s, np.int16), t0_s=t[:-1], t1_s=t[1:], sample0=np.arange(s),
+        tools=(tool_shape(tool, "1"),), files=("t.mpf",),
+    )
+
+
+# -- closed forms ------------------------------------------------------------------------------------
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(1.0, 500.0), st.floats(10.0, 100.0), st.floats(0.0, 1.0))
+def test_cantilever_is_the_beam_equation(force: float, length: float, s: float) -> None:
+    e_gpa, inertia = 600.0, 50.0
+    u = cantilever_mm(force, length, e_gpa, inertia, s * length)
+    # the tip value, zero at the clamp, and the beam equation E I u'' = M = F (l − x)·… checked numerically
+    assert cantilever_mm(force, length, e_gpa, inertia, 0.0) == pytest.approx(
+        force * length**3 / (3 * e_gpa * 1e3 * inertia))
+    assert cantilever_mm(force, length, e_gpa, inertia, length) == pytest.approx(0.0, abs=1e-12)
+    h = 1e-3 * length
+    x = min(max(s * length, h), length - h)
+    curv = (cantilever_mm(force, length, e_gpa, inertia, x + h) - 2 * cantilever_mm(force, length, e_gpa, inertia, x)
+            + cantilever_mm(force, length, e_gpa, inertia, x - h)) / h**2
+    assert curv * e_gpa * 1e3 * inertia == pytest.approx(force * x, rel=1e-4)  # moment F·x about the tip
+    assert 0.0 <= u <= force * length**3 / (3 * e_gpa * 1e3 * inertia) + 1e-12
+
+
+def test_tool_compliance_uses_the_effective_diameter() -> None:
+    d_eff = EFFECTIVE_DIAMETER * 10.0
+    inertia = math.pi * d_eff**4 / 64
+    assert tool_compliance_mm_n(10.0, 50.0, 600.0) == pytest.approx(50.0**3 / (3 * 600e3 * inertia))
+
+
+def test_machine_springs_come_from_the_machine_file() -> None:
+    s = slot_setup(([0.0, 0.0, -10.0], [10.0, 10.0, 0.0]))
+    k = {a: float(s.machine.stiffness_n_um[s.machine.axis_index(a)]) for a in "XYZ"}
+    np.testing.assert_allclose(machine_compliance_mm_n(s.machine), [1 / (k[a] * 1e3) for a in "XYZ"])
+
+
+def slot_force_closed_form(fz: float, b: float, flutes: int, m: Material) -> tuple[float, float]:
+    """Full immersion (φ 0 … π): ∫ sin^(2−mc) = B(½, (3−mc)/2), ∫ sin^(1−mc) cos = 0."""
+    k = m.kc11_n_mm2 * b * fz ** (1 - m.mc)
+    beta = special.beta(0.5, (3 - m.mc) / 2)
+    return -flutes / (2 * math.pi) * RADIAL_RATIO * k * beta, flutes / (2 * math.pi) * k * beta
+
+
+@pytest.mark.parametrize(("phi_in", "phi_out"), [(0.0, math.pi), (0.0, math.pi / 3), (math.pi / 2, math.pi)])
+def test_mean_force_is_the_kienzle_integral(phi_in: float, phi_out: float) -> None:
+    fz, b = 0.05, 3.0
+
+    def comp(sel: int) -> float:
+        def f(phi: float) -> float:
+            ft = C45.kc11_n_mm2 * b * (fz * math.sin(phi)) ** (1 - C45.mc)
+            fr = RADIAL_RATIO * ft
+            return (-ft * math.cos(phi) - fr * math.sin(phi)) if sel == 0 else (ft * math.sin(phi) - fr * math.cos(phi))
+
+        return 2 / (2 * math.pi) * integrate.quad(f, phi_in, phi_out)[0]
+
+    fx, fy = mean_force(fz, b, phi_in, phi_out, 2, C45)
+    assert fx == pytest.approx(comp(0), rel=1e-4)
+    assert fy == pytest.approx(comp(1), rel=1e-4)
+    if (phi_in, phi_out) == (0.0, math.pi):
+        assert (fx, fy) == pytest.approx(slot_force_closed_form(fz, b, 2, C45), rel=1e-4)
+
+
+# -- engagement from the stock -----------------------------------------------------------------------
+
+
+def test_engagement_of_a_slot_and_of_a_side_cut() -> None:
+    s = slot_setup(([0.0, -10.0, -10.0], [30.0, 10.0, 0.0]))
+    assert s.stock is not None
+    hf = HeightfieldRemover(s.stock, resolution_mm=0.05)
+    # a slot along +X at y = 0, 3 mm deep, then a side cut back along −X with 1.5 mm radial depth on its right
+    xs = np.linspace(-5.0, 35.0, 41)
+    slot = np.column_stack([xs, np.zeros_like(xs), np.full_like(xs, -3.0)])
+    side = np.column_stack([xs[::-1], np.full_like(xs, 4.5), np.full_like(xs, -2.0)])
+    pts = np.vstack([slot, side])
+    path = line_path(s, pts, 300.0, 3000.0)
+    eng = cutting_forces(path, hf.stock_grid(), s, C45)
+    fz = 300.0 / 3000.0 / 2
+    np.testing.assert_allclose(eng.fz_mm[eng.fz_mm > 0], fz, rtol=1e-9)
+    mid_slot = 20  # x 15 … 16
+    assert eng.axial_mm[mid_slot] == pytest.approx(3.0, abs=1e-3)
+    assert eng.phi_in[mid_slot] == pytest.approx(0.0, abs=0.05)
+    assert eng.phi_out[mid_slot] == pytest.approx(math.pi, abs=0.05)
+    ref = slot_force_closed_form(fz, 3.0, 2, C45)
+    np.testing.assert_allclose(eng.force_n[mid_slot, :2], ref, rtol=0.01)
+    # side cut, feed −X at y = 4.5 above the slot: the cutter spans y 1.5 … 7.5, the material is y > 3 on
+    # the feed's right, so M3 is down milling: exit at π, entry at π − acos((R − ae)/R)
+    k = 41 + 20
+    ae = 7.5 - 3.0
+    assert eng.axial_mm[k] == pytest.approx(2.0, abs=1e-3)
+    assert eng.phi_out[k] == pytest.approx(math.pi, abs=0.05)
+    assert eng.phi_in[k] == pytest.approx(math.pi - math.acos((3.0 - ae) / 3.0), abs=0.06)

@@ -123,6 +123,10 @@ def verify_command(
         Path | None,
         typer.Option("--report-dir", help="Write report.json, junit.xml, summary.md and PNG pictures here."),
     ] = None,
+    deflection: Annotated[
+        bool,
+        typer.Option("--deflection", help="Also cut the part as tool and machine deflect under cutting force."),
+    ] = False,
 ) -> int:
     """Verify a recording or a program: collisions with the stock, over-travel, deviation from the target."""
     from vmcheck.pipeline.verify import verify
@@ -141,6 +145,7 @@ def verify_command(
             ipo_s=ipo_ms / 1000.0,
             rerun=rerun,
             report_dir=report_dir,
+            deflection=deflection,
         )
     print_summary(result, Console())
     return result.exit_code

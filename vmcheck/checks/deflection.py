@@ -138,10 +138,15 @@ def deflection_findings(
         key = (str(f.kind), f.file, f.line)
         worst[key] = max(worst.get(key, 0.0), f.depth_mm or 0.0)
     total_um = np.linalg.norm(deflection.total_mm, axis=1) * 1e3
-    out: list[Finding] = []
+    deepest: dict[tuple[str, str, int], Finding] = {}  # one finding per kind and line: its deepest region
     for f in as_cut:
+        key = (str(f.kind), f.file, f.line)
+        if key not in deepest or (f.depth_mm or 0.0) > (deepest[key].depth_mm or 0.0):
+            deepest[key] = f
+    out: list[Finding] = []
+    for key, f in deepest.items():
         depth = f.depth_mm or 0.0
-        before = worst.get((str(f.kind), f.file, f.line), 0.0)
+        before = worst.get(key, 0.0)
         if depth <= before + 1e-3:
             continue
         on_line = total_um[path.line == f.line] if f.line > 0 else total_um

@@ -21,6 +21,7 @@ from vmcheck.checks.stock_checks import stock_findings
 from vmcheck.checks.target import load_target
 from vmcheck.errors import UsageError
 from vmcheck.nc.program import run_program
+from vmcheck.pipeline.deflect import as_cut
 from vmcheck.pipeline.outputs import refuse_inputs_as_output
 from vmcheck.pipeline.visuals import Visuals
 from vmcheck.recording import read_recording
@@ -105,11 +106,13 @@ def verify(
     ipo_s: float = 0.004,
     rerun: Path | None = None,
     report_dir: Path | None = None,
+    deflection: bool = False,
 ) -> VerifyResult:
     """Verify a recording (`.mcap`) or an NC program against its setup and, when given, the target part.
 
     `rerun` writes the run's Rerun recording (.rrd), `report_dir` the report directory (report.json,
-    junit.xml, summary.md and the PNG pictures): see `vmcheck.pipeline.visuals`.
+    junit.xml, summary.md and the PNG pictures): see `vmcheck.pipeline.visuals`. `deflection` also cuts
+    the path displaced by its cutting forces (see `vmcheck.pipeline.deflect`).
     """
     refuse_inputs_as_output([report_json, junit, rerun, report_dir], [input_path, setup, target])
     timings: dict[str, float] = {}
@@ -131,11 +134,15 @@ def verify(
     path = toolpath_from_stream(stream, s)
     timings["toolpath_s"] = time.perf_counter() - t
     deviation = None
+    mesh = None
+    deflected = None
     checks = ["overtravel"]
     if s.stock is None:
         warnings.append("the setup has no [stock]: only the machine limits were checked")
         if target is not None:
             warnings.append("--target ignored: without a stock there is nothing to compare")
+        if deflection:
+            warnings.append("--deflection ignored: without a stock there is nothing to cut")
     else:
         t = time.perf_counter()
         hf = HeightfieldRemover(s.stock, resolution_mm=resolution)
@@ -160,6 +167,15 @@ def verify(
             findings += [_timed(f, path) for f in deviation.findings]
             checks += ["gouge", "leftover"]
             timings["deviation_s"] = time.perf_counter() - t
+        if deflection:
+            t = time.perf_counter()
+            deflected = as_cut(
+                path, s, hf.stock_grid(copy=False), resolution_mm=resolution, mesh=mesh,
+                nominal_deviation=deviation, gouge_tol_mm=gouge_tol, leftover_tol_mm=leftover_tol,
+            )
+            findings += [_timed(f, path) for f in deflected.findings]
+            checks += ["deflection"] if mesh is not None else []
+            timings["deflection_s"] = time.perf_counter() - t
     if rerun is not None:
         timings["timeline_s"] = visuals.write_rerun(path, findings, deviation, gouge_tol, leftover_tol)
     result = VerifyResult.build(
@@ -176,6 +192,7 @@ def verify(
         placed_automatically=s.placed_automatically,
         timings_s=timings,
         warnings=warnings,
+        deflection=deflected.figures if deflected is not None else None,
     )
     if report_json is not None:
         write_json(result, report_json)

@@ -96,6 +96,8 @@ def report_json(result: VerifyResult) -> dict[str, Any]:
         "timings_s": {k: _round(v, 4) for k, v in result.timings_s.items()},
         "warnings": list(result.warnings),
     }
+    if result.deflection is not None:
+        report["deflection"] = {k: _round(v) for k, v in result.deflection.items()}
     cleaned: dict[str, Any] = _finite(report)
     return cleaned
 

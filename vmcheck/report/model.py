@@ -84,6 +84,8 @@ class VerifyResult:
         timings_s: wall time per pipeline stage, s ("input_s", "remove_s", ...).
         warnings: things the user should know that are not findings (a missing stock, a truncated file).
         target: the target part file, None without one.
+        deflection: `verify --deflection`'s figures (max_force_n, max_tool_um, max_machine_um,
+            max_total_um, and the as-cut part's deviations, mm), None without it.
     """
 
     input: str
@@ -100,6 +102,7 @@ class VerifyResult:
     timings_s: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     target: str | None = None
+    deflection: dict[str, float] | None = None
 
     @classmethod
     def build(
@@ -119,6 +122,7 @@ class VerifyResult:
         timings_s: Mapping[str, float] | None = None,
         warnings: Iterable[str] = (),
         target: str | None = None,
+        deflection: Mapping[str, float] | None = None,
     ) -> VerifyResult:
         """A result from the pipeline's pieces, converting them to plain values (floats, tuples, str)."""
         return cls(
@@ -136,6 +140,7 @@ class VerifyResult:
             timings_s={k: float(v) for k, v in (timings_s or {}).items()},
             warnings=[str(w) for w in warnings],
             target=None if target is None else str(target),
+            deflection=None if deflection is None else {k: float(v) for k, v in deflection.items()},
         )
 
     @property

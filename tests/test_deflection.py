@@ -21,7 +21,8 @@ from vmcheck.checks.deflection import (
     tool_compliance_mm_n,
 )
 from vmcheck.files import MemorySource
-from vmcheck.removal.base import ToolPath
+from vmcheck.pipeline.deflect import as_cut
+from vmcheck.removal.base import StockGrid, ToolPath
 from vmcheck.removal.heightfield import HeightfieldRemover
 from vmcheck.removal.toolpath import tool_shape
 from vmcheck.setup import Setup, setup_from_dict
@@ -145,3 +146,50 @@ def test_engagement_of_a_slot_and_of_a_side_cut() -> None:
     assert eng.axial_mm[k] == pytest.approx(2.0, abs=1e-3)
     assert eng.phi_out[k] == pytest.approx(math.pi, abs=0.05)
     assert eng.phi_in[k] == pytest.approx(math.pi - math.acos((3.0 - ae) / 3.0), abs=0.06)
+
+
+# -- the slotting validation case --------------------------------------------------------------------
+
+
+def _walls(grid: StockGrid, x: float, below: float) -> tuple[float, float]:
+    """y of the slot's two walls at column x: the outer edges of the cells cut below `below`."""
+    xs, ys = grid.cell_centres()
+    i = int(np.argmin(np.abs(xs - x)))
+    cut = np.flatnonzero(grid.top[:, i] < below)
+    return float(ys[cut[0]] - grid.cell_mm / 2), float(ys[cut[-1]] + grid.cell_mm / 2)
+
+
+def test_slot_wall_error_is_the_analytic_deflection() -> None:
+    """Full-immersion slot, flat carbide D6 with 30 mm stick-out in C45: the as-cut walls move sideways by
+    the mean force's F_y times tool tip compliance plus the Y axis's, within 10 %."""
+    res = 0.01
+    s = slot_setup(([0.0, -5.0, -10.0], [20.0, 5.0, 0.0]))
+    assert s.stock is not None
+    xs = np.linspace(-5.0, 25.0, 31)
+    pts = np.column_stack([xs, np.zeros_like(xs), np.full_like(xs, -3.0)])
+    path = line_path(s, pts, 300.0, 3000.0)
+    nominal = HeightfieldRemover(s.stock, resolution_mm=res)
+    nominal.cut(path)
+    run = as_cut(path, s, nominal.stock_grid(copy=False), resolution_mm=res)
+
+    fz = 300.0 / 3000.0 / 2
+    _, fy = slot_force_closed_form(fz, 3.0, 2, C45)
+    tool = s.tools.get("1")
+    assert tool is not None
+    d_eff = EFFECTIVE_DIAMETER * tool.diameter_mm
+    tip = fy * tool.length_mm**3 / (3 * tool.young_modulus_gpa * 1e3 * math.pi * d_eff**4 / 64)
+    machine = fy / (float(s.machine.stiffness_n_um[s.machine.axis_index("Y")]) * 1e3)
+    expected = tip + machine  # mm, +Y: M3 slotting pushes the tool to the feed's left
+    assert expected > 0.05  # well above the cell size, so the heightfield can show it
+
+    lo0, hi0 = _walls(nominal.stock_grid(), 10.0, -2.5)
+    lo1, hi1 = _walls(run.grid, 10.0, -2.5)
+    assert hi0 - lo0 == pytest.approx(6.0, abs=2 * res)
+    for shift in (lo1 - lo0, hi1 - hi0):
+        assert shift == pytest.approx(expected, rel=0.10)
+    fig = run.figures
+    force = math.hypot(*slot_force_closed_form(fz, 3.0, 2, C45))
+    assert fig["max_force_n"] == pytest.approx(force, rel=0.02)
+    assert fig["max_tool_um"] == pytest.approx(force * tip / fy * 1e3, rel=0.02)
+    print(f"slot: expected wall shift {expected * 1e3:.1f} µm, simulated {(lo1 - lo0) * 1e3:.1f} / "
+          f"{(hi1 - hi0) * 1e3:.1f} µm; F = {fig['max_force_n']:.1f} N")

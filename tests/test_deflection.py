@@ -16,7 +16,6 @@ from vmcheck.checks.cutting_force import RADIAL_RATIO, cutting_forces, mean_forc
 from vmcheck.checks.deflection import (
     EFFECTIVE_DIAMETER,
     cantilever_mm,
-    displacements,
     machine_compliance_mm_n,
     tool_compliance_mm_n,
 )
@@ -73,8 +72,8 @@ def test_cantilever_is_the_beam_equation(force: float, length: float, s: float) 
     assert cantilever_mm(force, length, e_gpa, inertia, length) == pytest.approx(0.0, abs=1e-12)
     h = 1e-3 * length
     x = min(max(s * length, h), length - h)
-    curv = (cantilever_mm(force, length, e_gpa, inertia, x + h) - 2 * cantilever_mm(force, length, e_gpa, inertia, x)
-            + cantilever_mm(force, length, e_gpa, inertia, x - h)) / h**2
+    u_at = [cantilever_mm(force, length, e_gpa, inertia, x + k * h) for k in (-1, 0, 1)]
+    curv = (u_at[0] - 2 * u_at[1] + u_at[2]) / h**2
     assert curv * e_gpa * 1e3 * inertia == pytest.approx(force * x, rel=1e-4)  # moment F·x about the tip
     assert 0.0 <= u <= force * length**3 / (3 * e_gpa * 1e3 * inertia) + 1e-12
 
@@ -106,7 +105,9 @@ def test_mean_force_is_the_kienzle_integral(phi_in: float, phi_out: float) -> No
         def f(phi: float) -> float:
             ft = C45.kc11_n_mm2 * b * (fz * math.sin(phi)) ** (1 - C45.mc)
             fr = RADIAL_RATIO * ft
-            return (-ft * math.cos(phi) - fr * math.sin(phi)) if sel == 0 else (ft * math.sin(phi) - fr * math.cos(phi))
+            if sel == 0:
+                return -ft * math.cos(phi) - fr * math.sin(phi)
+            return ft * math.sin(phi) - fr * math.cos(phi)
 
         return 2 / (2 * math.pi) * integrate.quad(f, phi_in, phi_out)[0]
 

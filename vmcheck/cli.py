@@ -125,7 +125,7 @@ def verify_command(
     ] = None,
     deflection: Annotated[
         bool,
-        typer.Option("--deflection", help="Also cut the part as tool and machine deflect under cutting force."),
+        typer.Option("--deflection", help="Also cut the part as tool and machine yield to cutting force."),
     ] = False,
 ) -> int:
     """Verify a recording or a program: collisions with the stock, over-travel, deviation from the target."""

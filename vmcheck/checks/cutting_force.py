@@ -82,10 +82,10 @@ def _point(s, e, c, sweep, t, out):  # type: ignore[no-untyped-def]
 def _lower(top, x0, y0, d, p, q, r):  # type: ignore[no-untyped-def]
     """Lower `top` to the flat-bottomed cylinder of radius r swept from p to q (tip z linear along it)."""
     ny, nx = top.shape
-    i0 = max(int(math.floor((min(p[0], q[0]) - r - x0) / d)), 0)
-    i1 = min(int(math.ceil((max(p[0], q[0]) + r - x0) / d)), nx - 1)
-    j0 = max(int(math.floor((min(p[1], q[1]) - r - y0) / d)), 0)
-    j1 = min(int(math.ceil((max(p[1], q[1]) + r - y0) / d)), ny - 1)
+    i0 = max(math.floor((min(p[0], q[0]) - r - x0) / d), 0)
+    i1 = min(math.ceil((max(p[0], q[0]) + r - x0) / d), nx - 1)
+    j0 = max(math.floor((min(p[1], q[1]) - r - y0) / d), 0)
+    j1 = min(math.ceil((max(p[1], q[1]) + r - y0) / d), ny - 1)
     ex, ey = q[0] - p[0], q[1] - p[1]
     l2 = ex * ex + ey * ey
     for j in range(j0, j1 + 1):
@@ -140,8 +140,8 @@ def _engage(  # type: ignore[no-untyped-def]
                     # tooth position R (sin φ, cos φ) in (X', Y')
                     qx = mid[0] + rr * (math.sin(phi) * fx + math.cos(phi) * lx)
                     qy = mid[1] + rr * (math.sin(phi) * fy + math.cos(phi) * ly)
-                    i = int(math.floor((qx - x0) / d + 0.5))
-                    j = int(math.floor((qy - y0) / d + 0.5))
+                    i = math.floor((qx - x0) / d + 0.5)
+                    j = math.floor((qy - y0) / d + 0.5)
                     if i < 0 or j < 0 or i >= nx or j >= ny:
                         continue
                     t0 = top[j, i]
@@ -167,7 +167,7 @@ def _engage(  # type: ignore[no-untyped-def]
         # then the segment removes its material from the private copy
         n = 1
         if sw != 0.0:
-            n = max(1, int(math.ceil(abs(sw) / _ARC_CHORD_RAD)))
+            n = max(1, math.ceil(abs(sw) / _ARC_CHORD_RAD))
         _point(start[k], end[k], centre[k], sw, 0.0, p)
         for c in range(1, n + 1):
             _point(start[k], end[k], centre[k], sw, c / n, q)

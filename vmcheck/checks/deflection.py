@@ -47,7 +47,9 @@ EFFECTIVE_DIAMETER = 0.8
 """d_eff / d of a fluted end mill (Kops and Vo 1990 find 0.8 d for two- to four-flute cutters)."""
 
 
-def cantilever_mm(force_n: float, length_mm: float, e_gpa: float, inertia_mm4: float, x_mm: float = 0.0) -> float:
+def cantilever_mm(
+    force_n: float, length_mm: float, e_gpa: float, inertia_mm4: float, x_mm: float = 0.0
+) -> float:
     """Deflection (mm) at height `x_mm` above the tip of a cantilever of length `length_mm` with `force_n`
     at its tip: ``F l³ / (6 E I) · [2 − 3x/l + (x/l)³]``."""
     e = e_gpa * 1e3  # N/mm²

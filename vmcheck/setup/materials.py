@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Final, NamedTuple
 
-__all__ = ["BUNDLED_MATERIALS", "Kienzle", "Material", "bundled_material"]
+__all__ = ["BUNDLED_MATERIALS", "MATERIAL_SOURCES", "Kienzle", "Material", "bundled_material"]
 
 
 class Kienzle(NamedTuple):
@@ -30,6 +30,19 @@ BUNDLED_MATERIALS: Final[dict[str, Kienzle]] = {
     "brass": Kienzle(780.0, 0.18),
 }
 """Bundled materials by name; look names up with `bundled_material` (case does not matter)."""
+
+_KIENZLE_TABLE = "Kienzle and Victor (1957), as tabulated in Tabellenbuch Metall and König/Klocke"
+MATERIAL_SOURCES: Final[dict[str, str]] = {
+    "S235JR": _KIENZLE_TABLE + " (St 37)",
+    "C45": _KIENZLE_TABLE + " (Ck 45)",
+    "16MnCr5": _KIENZLE_TABLE,
+    "42CrMo4": _KIENZLE_TABLE,
+    "X5CrNi18-10": "Sandvik Coromant material group M1 (austenitic stainless), kc1 and mc of its catalogue",
+    "EN-GJL-250": _KIENZLE_TABLE + " (GG 25, grey cast iron)",
+    "aluminium": "Sandvik Coromant material group N1 (wrought aluminium alloys), kc1 and mc of its catalogue",
+    "brass": _KIENZLE_TABLE + " (CuZn alloys)",
+}
+"""Where each bundled material's constants come from (docs/deflection.md lists them)."""
 
 
 def bundled_material(name: str) -> tuple[str, Kienzle] | None:

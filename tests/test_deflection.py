@@ -3,7 +3,9 @@ from the stock, and the slotting case whose wall error is the analytic tip defle
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -19,6 +21,7 @@ from vmcheck.checks.deflection import (
     machine_compliance_mm_n,
     tool_compliance_mm_n,
 )
+from vmcheck.cli import EXIT_BAD_INPUT, run
 from vmcheck.files import MemorySource
 from vmcheck.pipeline.deflect import as_cut
 from vmcheck.removal.base import StockGrid, ToolPath
@@ -194,3 +197,56 @@ def test_slot_wall_error_is_the_analytic_deflection() -> None:
     assert fig["max_tool_um"] == pytest.approx(force * tip / fy * 1e3, rel=0.02)
     print(f"slot: expected wall shift {expected * 1e3:.1f} µm, simulated {(lo1 - lo0) * 1e3:.1f} / "
           f"{(hi1 - hi0) * 1e3:.1f} µm; F = {fig['max_force_n']:.1f} N")
+
+
+# -- verify --deflection, end to end -----------------------------------------------------------------
+
+SLOT_SETUP = """
+[machine]
+model = "dmp45v"
+
+[stock]
+box = { min = [0.0, -10.0, -10.0], max = [40.0, 10.0, 0.0] }
+
+[[tools]]
+number = 1
+type = "flat"
+diameter = 6.0
+flute_length = 15.0
+length = 30.0
+flutes = 2
+tool_material = "carbide"
+"""
+
+SLOT_PROGRAM = """N10 G90 G94 G17 G71
+N20 T1 D1
+N30 M6
+N40 S3000 M3
+N50 G54 G0 X-5 Y0
+N60 G0 Z1
+N70 G1 Z-3 F300
+N80 G1 X45
+N90 G0 Z20
+N100 M30
+"""
+
+
+def test_verify_deflection_reports_the_slot_force(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    prog = tmp_path / "slot.mpf"
+    prog.write_text(SLOT_PROGRAM)
+    setup = tmp_path / "setup.toml"
+    setup.write_text(SLOT_SETUP)
+    report = tmp_path / "r.json"
+    assert run(["verify", str(prog), "--setup", str(setup), "--deflection"]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "[material]" in err[0] and "Traceback" not in err[0]
+
+    setup.write_text(SLOT_SETUP + '\n[material]\nname = "C45"\n')
+    run(["verify", str(prog), "--setup", str(setup), "--report", str(report)])
+    assert "deflection" not in json.loads(report.read_text())
+    run(["verify", str(prog), "--setup", str(setup), "--deflection", "--report", str(report)])
+    d = json.loads(report.read_text())["deflection"]
+    assert set(d) >= {"max_force_n", "max_tool_um", "max_machine_um", "max_total_um"}
+    force = math.hypot(*slot_force_closed_form(300.0 / 3000.0 / 2, 3.0, 2, C45))
+    assert d["max_force_n"] == pytest.approx(force, rel=0.03)
+    assert d["max_total_um"] >= d["max_tool_um"] > d["max_machine_um"] > 0.0

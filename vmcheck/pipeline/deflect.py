@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
 import trimesh
 
 from vmcheck.checks.cutting_force import cutting_forces
@@ -23,6 +24,8 @@ from vmcheck.setup import Setup
 from vmcheck.types import Finding
 
 __all__ = ["AsCut", "as_cut"]
+
+_MARGIN = 3  # cells around the changed ones: the deviation check's distance bound reads a 5 × 5 window
 
 
 @dataclass(frozen=True)
@@ -68,11 +71,42 @@ def as_cut(
     deviation = None
     findings: list[Finding] = []
     if mesh is not None:
-        deviation = compare(
-            grid, mesh, gouge_tol_mm=gouge_tol_mm, leftover_tol_mm=leftover_tol_mm, files=path.files
-        )
+        changed = _changed_cells(grid, nominal)
+        if changed is not None:
+            deviation = compare(
+                changed, mesh, gouge_tol_mm=gouge_tol_mm, leftover_tol_mm=leftover_tol_mm, files=path.files
+            )
         before = nominal_deviation.findings if nominal_deviation is not None else ()
-        findings = deflection_findings(deviation.findings, before, defl, path)
-        figures["as_cut_max_gouge_mm"] = deviation.max_gouge_mm
-        figures["as_cut_max_leftover_mm"] = deviation.max_leftover_mm
+        findings = deflection_findings(deviation.findings if deviation else (), before, defl, path)
+        # unchanged cells deviate as in the nominal cut: the as-cut maxima are the larger of the two
+        for key in ("max_gouge_mm", "max_leftover_mm"):
+            figures["as_cut_" + key] = max(
+                getattr(deviation, key) if deviation is not None else 0.0,
+                getattr(nominal_deviation, key) if nominal_deviation is not None else 0.0,
+            )
     return AsCut(defl, grid, deviation, findings, figures)
+
+
+def _changed_cells(grid: StockGrid, nominal: StockGrid) -> StockGrid | None:
+    """`grid` cropped to the cells the deflection changed (plus `_MARGIN` cells), NaN (not compared)
+    where it did not: comparing only those with the target costs a fraction of a full comparison, and
+    the unchanged cells deviate exactly as in the nominal comparison. None when nothing changed."""
+    a, b = grid.top, nominal.top
+    with np.errstate(invalid="ignore"):
+        changed = ~((a == b) | (np.isnan(a) & np.isnan(b)))
+    if not changed.any():
+        return None
+    rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
+    ny, nx = grid.shape
+    j0, j1 = max(int(rows[0]) - _MARGIN, 0), min(int(rows[-1]) + _MARGIN + 1, ny)
+    i0, i1 = max(int(cols[0]) - _MARGIN, 0), min(int(cols[-1]) + _MARGIN + 1, nx)
+    win = (slice(j0, j1), slice(i0, i1))
+    return StockGrid(
+        x0=grid.x0 + i0 * grid.cell_mm,
+        y0=grid.y0 + j0 * grid.cell_mm,
+        cell_mm=grid.cell_mm,
+        top=np.where(changed[win], a[win], np.float32(np.nan)).astype(np.float32),
+        floor=grid.floor[win].copy(),
+        line=grid.line[win].copy(),
+        file=grid.file[win].copy(),
+    )

@@ -250,3 +250,25 @@ def test_verify_deflection_reports_the_slot_force(tmp_path: Path, capsys: pytest
     force = math.hypot(*slot_force_closed_form(300.0 / 3000.0 / 2, 3.0, 2, C45))
     assert d["max_force_n"] == pytest.approx(force, rel=0.03)
     assert d["max_total_um"] >= d["max_tool_um"] > d["max_machine_um"] > 0.0
+
+
+def test_measured_forces_replace_the_model(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A dynamometer CSV (force on the workpiece) drives the deflection without a [material]."""
+    prog = tmp_path / "slot.mpf"
+    prog.write_text(SLOT_PROGRAM)
+    setup = tmp_path / "setup.toml"
+    setup.write_text(SLOT_SETUP)
+    csv_file = tmp_path / "dyn.csv"
+    csv_file.write_text("# Kistler 9257B, table frame = WCS\ntime_s,fx_n,fy_n,fz_n,trigger\n"
+                        "0.0,0.0,-200.0,0.0,1\n1000.0,0.0,-200.0,0.0,1\n")
+    report = tmp_path / "r.json"
+    run(["verify", str(prog), "--setup", str(setup), "--forces", str(csv_file), "--report", str(report)])
+    d = json.loads(report.read_text())["deflection"]
+    assert d["max_force_n"] == pytest.approx(200.0)
+    assert d["max_tool_um"] == pytest.approx(200.0 * tool_compliance_mm_n(6.0, 30.0, 600.0) * 1e3, rel=1e-6)
+    assert d["max_machine_um"] == pytest.approx(200.0 / 30.0, rel=1e-6)  # the DMP 45 V's Y: 30 N/µm
+
+    csv_file.write_text("time_s,fx_n,fy_n,fz_n\n0.0,1.0,2.0,3.0\n0.5,1.0,x,3.0\n")
+    assert run(["verify", str(prog), "--setup", str(setup), "--forces", str(csv_file)]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip().splitlines()[0]
+    assert "dyn.csv:3:9: fy_n: 'x' is not a finite number" in err

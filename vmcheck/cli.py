@@ -127,6 +127,10 @@ def verify_command(
         bool,
         typer.Option("--deflection", help="Also cut the part as tool and machine yield to cutting force."),
     ] = False,
+    forces: Annotated[
+        Path | None,
+        typer.Option("--forces", help="Dynamometer CSV of measured forces (implies --deflection)."),
+    ] = None,
 ) -> int:
     """Verify a recording or a program: collisions with the stock, over-travel, deviation from the target."""
     from vmcheck.pipeline.verify import verify
@@ -146,6 +150,7 @@ def verify_command(
             rerun=rerun,
             report_dir=report_dir,
             deflection=deflection,
+            forces=forces,
         )
     print_summary(result, Console())
     return result.exit_code

@@ -14,9 +14,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
-from vmcheck.checks.cutting_force import cutting_forces
+from vmcheck.checks.cutting_force import Engagement, cutting_forces
 from vmcheck.checks.deflection import Deflection, deflection_findings, displacements, nominal_difference
 from vmcheck.checks.deviation import DeviationResult, compare
+from vmcheck.checks.measured_force import ForceSeries, forces_at
 from vmcheck.errors import UsageError
 from vmcheck.removal.base import StockGrid, ToolPath
 from vmcheck.removal.heightfield import HeightfieldRemover
@@ -49,21 +50,29 @@ def as_cut(
     nominal_deviation: DeviationResult | None = None,
     gouge_tol_mm: float = 0.05,
     leftover_tol_mm: float = 0.05,
+    measured: ForceSeries | None = None,
 ) -> AsCut:
     """Cut `path` displaced by its cutting forces from the setup's raw stock; compare with `nominal`
-    (the stock the undisplaced path left) and, given `mesh`, with the target.
+    (the stock the undisplaced path left) and, given `mesh`, with the target. `measured` forces (a
+    dynamometer's) replace the Kienzle model.
 
     Raises:
-        UsageError: when the setup has no stock or no ``[material]`` (the force needs kc1.1 and mc).
+        UsageError: when the setup has no stock, or no ``[material]`` and no measured forces.
     """
     if setup.stock is None:
         raise UsageError("--deflection needs a [stock] in the setup: forces come from the material cut")
-    if setup.material is None:
+    if setup.material is None and measured is None:
         raise UsageError(
             '--deflection needs [material] in the setup: name = "C45" (a bundled material) or kc11 and mc'
         )
     hf = HeightfieldRemover(setup.stock, resolution_mm=resolution_mm)
-    engagement = cutting_forces(path, hf.stock_grid(), setup, setup.material)
+    if measured is not None:
+        n = len(path)
+        nan = np.full(n, np.nan)
+        engagement = Engagement(np.zeros(n), nan, nan.copy(), np.zeros(n), forces_at(measured, path))
+    else:
+        assert setup.material is not None
+        engagement = cutting_forces(path, hf.stock_grid(), setup, setup.material)
     defl = displacements(path, engagement, setup)
     hf.cut(defl.displaced(path))
     grid = hf.stock_grid(copy=False)

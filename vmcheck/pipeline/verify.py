@@ -17,6 +17,7 @@ import numpy as np
 
 from vmcheck.checks.deviation import compare
 from vmcheck.checks.limits import overtravel_findings
+from vmcheck.checks.measured_force import load_force_csv
 from vmcheck.checks.stock_checks import stock_findings
 from vmcheck.checks.target import load_target
 from vmcheck.errors import UsageError
@@ -107,14 +108,16 @@ def verify(
     rerun: Path | None = None,
     report_dir: Path | None = None,
     deflection: bool = False,
+    forces: Path | None = None,
 ) -> VerifyResult:
     """Verify a recording (`.mcap`) or an NC program against its setup and, when given, the target part.
 
     `rerun` writes the run's Rerun recording (.rrd), `report_dir` the report directory (report.json,
     junit.xml, summary.md and the PNG pictures): see `vmcheck.pipeline.visuals`. `deflection` also cuts
-    the path displaced by its cutting forces (see `vmcheck.pipeline.deflect`).
+    the path displaced by its cutting forces (see `vmcheck.pipeline.deflect`); `forces`, a dynamometer CSV,
+    replaces the force model (and implies `deflection`).
     """
-    refuse_inputs_as_output([report_json, junit, rerun, report_dir], [input_path, setup, target])
+    refuse_inputs_as_output([report_json, junit, rerun, report_dir], [input_path, setup, target, forces])
     timings: dict[str, float] = {}
     t = time.perf_counter()
     inp = _load(input_path, setup, ipo_s)
@@ -167,11 +170,12 @@ def verify(
             findings += [_timed(f, path) for f in deviation.findings]
             checks += ["gouge", "leftover"]
             timings["deviation_s"] = time.perf_counter() - t
-        if deflection:
+        if deflection or forces is not None:
             t = time.perf_counter()
             deflected = as_cut(
                 path, s, hf.stock_grid(copy=False), resolution_mm=resolution, mesh=mesh,
                 nominal_deviation=deviation, gouge_tol_mm=gouge_tol, leftover_tol_mm=leftover_tol,
+                measured=load_force_csv(forces) if forces is not None else None,
             )
             findings += [_timed(f, path) for f in deflected.findings]
             checks += ["deflection"] if mesh is not None else []

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import trimesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import integrate, special  # type: ignore[import-untyped]
@@ -216,6 +217,7 @@ flute_length = 15.0
 length = 30.0
 flutes = 2
 tool_material = "carbide"
+holder = [{ diameter = 40.0, length = 80.0 }]   # the spindle nose stays within the Z travel
 """
 
 SLOT_PROGRAM = """N10 G90 G94 G17 G71
@@ -272,3 +274,27 @@ def test_measured_forces_replace_the_model(tmp_path: Path, capsys: pytest.Captur
     assert run(["verify", str(prog), "--setup", str(setup), "--forces", str(csv_file)]) == EXIT_BAD_INPUT
     err = capsys.readouterr().err.strip().splitlines()[0]
     assert "dyn.csv:3:9: fy_n: 'x' is not a finite number" in err
+
+
+def test_deflection_findings_name_the_line_that_cut_out_of_tolerance(tmp_path: Path) -> None:
+    """Against the slot as designed, the deflected cut gouges one wall and leaves material on the other:
+    both are `deflection` findings of line 8 (N80), and the nominal cut has no finding at all."""
+    prog = tmp_path / "slot.mpf"
+    prog.write_text(SLOT_PROGRAM)
+    setup = tmp_path / "setup.toml"
+    setup.write_text(SLOT_SETUP + '\n[material]\nname = "C45"\n')
+    parts = [((-1, -10, -10), (41, -3, 0)), ((-1, 3, -10), (41, 10, 0)), ((-1, -3, -10), (41, 3, -3))]
+    boxes = [trimesh.creation.box(bounds=np.array(b, dtype=float)) for b in parts]
+    target = tmp_path / "slot.stl"
+    trimesh.util.concatenate(boxes).export(target)
+    report = tmp_path / "r.json"
+    args = ["verify", str(prog), "--setup", str(setup), "--target", str(target), "--report", str(report)]
+    run(args)
+    assert json.loads(report.read_text())["findings"] == []
+    run([*args, "--deflection"])
+    rep = json.loads(report.read_text())
+    found = [f for f in rep["findings"] if f["kind"] == "deflection"]
+    assert len(found) == 2 and {f["line"] for f in found} == {8}  # the gouged wall and the leftover one
+    shift_mm = rep["deflection"]["max_total_um"] / 1e3
+    assert max(f["depth_mm"] for f in found) == pytest.approx(shift_mm, abs=0.06)  # cells of 0.1 mm
+    assert "deflection" in rep["checks"]

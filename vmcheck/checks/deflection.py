@@ -151,6 +151,13 @@ def deflection_findings(
         before = worst.get(key, 0.0)
         if depth <= before + 1e-3:
             continue
+        if f.line <= 0 and f.position is not None:
+            # material left where no line cut: name the loaded segment passing closest to it
+            k = _nearest_loaded_segment(path, deflection, f.position)
+            if k >= 0:
+                fi = int(path.file[k])
+                name = path.files[fi] if 0 <= fi < len(path.files) else ""
+                f = replace(f, line=int(path.line[k]), file=name)
         on_line = total_um[path.line == f.line] if f.line > 0 else total_um
         disp = float(on_line.max()) if on_line.size else 0.0
         what = "too deep" if f.kind == FindingKind.GOUGE else "material left"
@@ -166,3 +173,17 @@ def deflection_findings(
             )
         )
     return out
+
+
+def _nearest_loaded_segment(path: ToolPath, deflection: Deflection, point: tuple[float, float, float]) -> int:
+    """Index of the segment with a cutting force whose XY chord passes closest to `point`, −1 if none."""
+    loaded = np.flatnonzero(np.linalg.norm(deflection.engagement.force_n, axis=1) > 0)
+    if loaded.size == 0:
+        return -1
+    a, b = path.start[loaded, :2], path.end[loaded, :2]
+    p = np.asarray(point[:2], dtype=np.float64)
+    e = b - a
+    l2 = np.maximum((e * e).sum(1), 1e-300)
+    t = np.clip(((p - a) * e).sum(1) / l2, 0.0, 1.0)
+    d = np.linalg.norm(a + t[:, None] * e - p, axis=1)
+    return int(loaded[int(np.argmin(d))])

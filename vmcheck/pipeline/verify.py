@@ -17,12 +17,14 @@ import numpy as np
 
 from vmcheck.checks.deviation import compare
 from vmcheck.checks.limits import overtravel_findings
+from vmcheck.checks.measured_force import load_force_csv
 from vmcheck.checks.stock_checks import stock_findings
 from vmcheck.checks.target import load_target
 from vmcheck.collision import detect_collisions
 from vmcheck.errors import UsageError
 from vmcheck.live.reconstruct import reconstruct
 from vmcheck.nc.program import run_program
+from vmcheck.pipeline.deflect import as_cut
 from vmcheck.pipeline.outputs import refuse_inputs_as_output
 from vmcheck.pipeline.visuals import Visuals
 from vmcheck.recording import read_recording
@@ -117,13 +119,17 @@ def verify(
     ipo_s: float = 0.004,
     rerun: Path | None = None,
     report_dir: Path | None = None,
+    deflection: bool = False,
+    forces: Path | None = None,
 ) -> VerifyResult:
     """Verify a recording (`.mcap`) or an NC program against its setup and, when given, the target part.
 
     `rerun` writes the run's Rerun recording (.rrd), `report_dir` the report directory (report.json,
-    junit.xml, summary.md and the PNG pictures): see `vmcheck.pipeline.visuals`.
+    junit.xml, summary.md and the PNG pictures): see `vmcheck.pipeline.visuals`. `deflection` also cuts
+    the path displaced by its cutting forces (see `vmcheck.pipeline.deflect`); `forces`, a dynamometer CSV,
+    replaces the force model (and implies `deflection`).
     """
-    refuse_inputs_as_output([report_json, junit, rerun, report_dir], [input_path, setup, target])
+    refuse_inputs_as_output([report_json, junit, rerun, report_dir], [input_path, setup, target, forces])
     timings: dict[str, float] = {}
     t = time.perf_counter()
     inp = _load(input_path, setup, ipo_s)
@@ -143,6 +149,8 @@ def verify(
     path = toolpath_from_stream(stream, s)
     timings["toolpath_s"] = time.perf_counter() - t
     deviation = None
+    mesh = None
+    deflected = None
     checks = [*inp.checks, "overtravel"]
     t = time.perf_counter()
     findings += detect_collisions(stream, s, block_text=block).findings
@@ -153,6 +161,8 @@ def verify(
         warnings.append("the setup has no [stock]: only the machine limits and collisions were checked")
         if target is not None:
             warnings.append("--target ignored: without a stock there is nothing to compare")
+        if deflection:
+            warnings.append("--deflection ignored: without a stock there is nothing to cut")
     else:
         t = time.perf_counter()
         hf = HeightfieldRemover(s.stock, resolution_mm=resolution)
@@ -177,6 +187,16 @@ def verify(
             findings += [_timed(f, path, block) for f in deviation.findings]
             checks += ["gouge", "leftover"]
             timings["deviation_s"] = time.perf_counter() - t
+        if deflection or forces is not None:
+            t = time.perf_counter()
+            deflected = as_cut(
+                path, s, hf.stock_grid(copy=False), resolution_mm=resolution, mesh=mesh,
+                nominal_deviation=deviation, gouge_tol_mm=gouge_tol, leftover_tol_mm=leftover_tol,
+                measured=load_force_csv(forces) if forces is not None else None,
+            )
+            findings += [_timed(f, path, block) for f in deflected.findings]
+            checks += ["deflection"] if mesh is not None else []
+            timings["deflection_s"] = time.perf_counter() - t
     if rerun is not None:
         timings["timeline_s"] = visuals.write_rerun(path, findings, deviation, gouge_tol, leftover_tol)
     result = VerifyResult.build(
@@ -193,6 +213,7 @@ def verify(
         placed_automatically=s.placed_automatically,
         timings_s=timings,
         warnings=warnings,
+        deflection=deflected.figures if deflected is not None else None,
     )
     if report_json is not None:
         write_json(result, report_json)

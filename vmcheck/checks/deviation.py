@@ -51,7 +51,9 @@ class DeviationResult:
     """Gouges and leftovers of a cut stock against a target, and the figures of the report (mm, mm³).
 
     `diff` (ny, nx) float32 is cut top − expected top per cell (negative: too deep), NaN where not
-    compared, for pictures. `cells_compared` counts the cells inside the stock.
+    compared, for pictures. `cells_compared` counts the cells inside the stock. `target_top` (ny, nx)
+    float32 is the target's top surface per cell (`target_top()`), for a second comparison on the same
+    cells (the deflected cut) without casting the rays again.
     """
 
     findings: tuple[Finding, ...]  # largest depth first
@@ -62,6 +64,7 @@ class DeviationResult:
     diff: F32
     cells_compared: int
     warnings: tuple[str, ...] = ()
+    target_top: F32 | None = None
 
     def summary(self) -> dict[str, float]:
         """The `deviation` object of the JSON report (design.md §5)."""
@@ -121,18 +124,23 @@ def compare(
     gouge_tol_mm: float,
     leftover_tol_mm: float,
     files: tuple[str, ...] = (),
+    hit_top: F32 | None = None,
 ) -> DeviationResult:
     """Compare the cut stock `grid` with the target `mesh` (both WCS, mm) and find gouges and leftovers.
 
     A cell is a gouge candidate where cut top − expected top < −`gouge_tol_mm` and a leftover candidate
     where it is > `leftover_tol_mm`; a region becomes a finding (severity error) only if its largest 3-D
     distance to the target exceeds the tolerance. `files` names the program files `grid.file` indexes.
+    `hit_top`: the target's top surface over `grid`'s cells when already known (`target_top`).
     """
     if gouge_tol_mm < 0 or leftover_tol_mm < 0:
         raise ValueError("deviation tolerances must be ≥ 0")
     if len(mesh.faces) == 0:
         raise ValueError("the target mesh has no triangles")
-    hit_top = target_top(mesh, grid)
+    if hit_top is None:
+        hit_top = target_top(mesh, grid)
+    elif hit_top.shape != grid.shape:
+        raise ValueError(f"hit_top has shape {hit_top.shape}, the grid {grid.shape}")
     floor = grid.floor.astype(np.float32, copy=False)
     compared = np.isfinite(grid.top) & np.isfinite(floor)
     cut = np.fmax(grid.top, floor)
@@ -169,6 +177,7 @@ def compare(
         diff=diff,
         cells_compared=int(np.count_nonzero(compared)),
         warnings=tuple(warnings),
+        target_top=hit_top,
     )
 
 

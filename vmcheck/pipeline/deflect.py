@@ -82,8 +82,11 @@ def as_cut(
     if mesh is not None:
         changed = _changed_cells(grid, nominal)
         if changed is not None:
+            cells, win = changed
+            known = nominal_deviation.target_top if nominal_deviation is not None else None
             deviation = compare(
-                changed, mesh, gouge_tol_mm=gouge_tol_mm, leftover_tol_mm=leftover_tol_mm, files=path.files
+                cells, mesh, gouge_tol_mm=gouge_tol_mm, leftover_tol_mm=leftover_tol_mm, files=path.files,
+                hit_top=known[win] if known is not None and known.shape == grid.shape else None,
             )
         before = nominal_deviation.findings if nominal_deviation is not None else ()
         findings = deflection_findings(deviation.findings if deviation else (), before, defl, path)
@@ -96,10 +99,13 @@ def as_cut(
     return AsCut(defl, grid, deviation, findings, figures)
 
 
-def _changed_cells(grid: StockGrid, nominal: StockGrid) -> StockGrid | None:
+def _changed_cells(
+    grid: StockGrid, nominal: StockGrid
+) -> tuple[StockGrid, tuple[slice, slice]] | None:
     """`grid` cropped to the cells the deflection changed (plus `_MARGIN` cells), NaN (not compared)
-    where it did not: comparing only those with the target costs a fraction of a full comparison, and
-    the unchanged cells deviate exactly as in the nominal comparison. None when nothing changed."""
+    where it did not, and the window it was cropped to: comparing only those with the target costs a
+    fraction of a full comparison, and the unchanged cells deviate exactly as in the nominal comparison.
+    None when nothing changed."""
     a, b = grid.top, nominal.top
     with np.errstate(invalid="ignore"):
         changed = ~((a == b) | (np.isnan(a) & np.isnan(b)))
@@ -118,4 +124,4 @@ def _changed_cells(grid: StockGrid, nominal: StockGrid) -> StockGrid | None:
         floor=grid.floor[win].copy(),
         line=grid.line[win].copy(),
         file=grid.file[win].copy(),
-    )
+    ), win

@@ -102,8 +102,17 @@ def verify_command(
         Path | None, typer.Option("--setup", help="Setup file (a recording carries its own).")
     ] = None,
     remover: Annotated[
-        Literal["heightfield"], typer.Option("--remover", help="Material removal engine.")
+        Literal["heightfield", "exact", "both"],
+        typer.Option("--remover", help="Material removal engine: heightfield, exact (solid) or both (cross-checked)."),
     ] = "heightfield",
+    chord_tol: Annotated[
+        float | None,
+        typer.Option("--chord-tol", help="Exact remover: arc chord tolerance, mm (default 0.002).", min=1e-6),
+    ] = None,
+    export_stock: Annotated[
+        Path | None,
+        typer.Option("--export-stock", help="Write the as-cut solid (.stl or .3mf; exact and both)."),
+    ] = None,
     resolution: Annotated[
         float | None, typer.Option("--resolution", help="Heightfield cell size, mm (default 0.1).", min=0.001)
     ] = None,
@@ -132,6 +141,8 @@ def verify_command(
             report_json=report,
             junit=junit,
             ipo_s=ipo_ms / 1000.0,
+            chord_tol_mm=chord_tol,
+            export_stock=export_stock,
         )
     print_summary(result, Console())
     return result.exit_code

@@ -21,9 +21,11 @@ from vmcheck.checks.stock_checks import stock_findings
 from vmcheck.checks.target import load_target
 from vmcheck.errors import UsageError
 from vmcheck.nc.program import run_program
+from vmcheck.pipeline.exact_checks import exact_checks
 from vmcheck.pipeline.outputs import refuse_inputs_as_output
 from vmcheck.recording import read_recording
-from vmcheck.removal.base import ToolPath
+from vmcheck.removal.base import Remover, ToolPath
+from vmcheck.removal.exact import DEFAULT_CHORD_TOL_MM, ExactRemover
 from vmcheck.removal.heightfield import HeightfieldRemover
 from vmcheck.removal.toolpath import toolpath_from_stream
 from vmcheck.report.json_report import write_json
@@ -34,7 +36,7 @@ from vmcheck.types import AxisStream, Finding
 
 __all__ = ["DEFAULT_RESOLUTION_MM", "RemoverName", "verify"]
 
-RemoverName = Literal["heightfield"]
+RemoverName = Literal["heightfield", "exact", "both"]
 DEFAULT_RESOLUTION_MM = 0.1
 SETUP_ATTACHMENT = "setup.toml"
 
@@ -102,9 +104,18 @@ def verify(
     report_json: Path | None = None,
     junit: Path | None = None,
     ipo_s: float = 0.004,
+    chord_tol_mm: float | None = None,
+    export_stock: Path | None = None,
 ) -> VerifyResult:
-    """Verify a recording (`.mcap`) or an NC program against its setup and, when given, the target part."""
-    refuse_inputs_as_output([report_json, junit], [input_path, setup, target])
+    """Verify a recording (`.mcap`) or an NC program against its setup and, when given, the target part.
+
+    `remover`: "heightfield", "exact" (a manifold3d solid; `chord_tol_mm` for arcs) or "both" (the exact
+    deviation plus `remover_disagreement` findings where the engines differ); `export_stock` writes the
+    as-cut solid (exact and both only).
+    """
+    refuse_inputs_as_output([report_json, junit, export_stock], [input_path, setup, target])
+    if export_stock is not None and remover == "heightfield":
+        raise UsageError("--export-stock writes the exact solid: use it with --remover exact or both")
     timings: dict[str, float] = {}
     t = time.perf_counter()
     inp = _load(input_path, setup, ipo_s)
@@ -130,14 +141,37 @@ def verify(
             warnings.append("--target ignored: without a stock there is nothing to compare")
     else:
         t = time.perf_counter()
-        hf = HeightfieldRemover(s.stock, resolution_mm=resolution)
+        hf: Remover = (
+            HeightfieldRemover(s.stock, resolution_mm=resolution)
+            if remover == "heightfield"
+            else ExactRemover(s.stock, resolution_mm=resolution, chord_tol_mm=chord_tol_mm or DEFAULT_CHORD_TOL_MM)
+        )
         cut = hf.cut(path)
         timings["remove_s"] = time.perf_counter() - t
         findings += stock_findings(
             path, cut, contact_tolerance_mm=thresholds.contact_tolerance_mm, block_text=block
         )
         checks += ["rapid_in_material", "spindle_off_cut", "shank_collision", "holder_collision"]
-        if target is not None:
+        if isinstance(hf, ExactRemover):
+            mesh = None
+            if target is not None:
+                mesh, target_warnings = load_target(target)
+                warnings += target_warnings
+            outcome = exact_checks(
+                hf,
+                target=mesh,
+                gouge_tol_mm=gouge_tol,
+                leftover_tol_mm=leftover_tol,
+                cross=remover == "both",
+                export_stock=export_stock,
+                files=stream.files,
+            )
+            deviation = outcome.deviation
+            findings += [_timed(f, path) for f in outcome.findings]
+            checks += outcome.checks
+            warnings += outcome.warnings
+            timings.update(outcome.timings_s)
+        elif target is not None:
             t = time.perf_counter()
             mesh, target_warnings = load_target(target)
             warnings += target_warnings

@@ -1,0 +1,205 @@
+"""The exact remover: the stock as a manifold3d solid minus the swept solid of every cutting move.
+
+Model (docs/exact-remover.md): each straight piece of the tool path sweeps the convex hull of the
+polygonised cutter at its two ends, exact for a convex cutter under translation; arcs are split into
+chords within `chord_tol_mm`; the as-cut solid is the stock minus all sweeps, computed by XY tiles in
+parallel (`vmcheck.removal.tiles`). The solid is order independent, so it is built once, lazily, from every
+path `cut()` was given.
+
+The per-segment `CutReport` (what the stock checks consume) comes from a `HeightfieldRemover` run on the
+same path at the same time. For a 3-axis tool that is the right engine for the question the report
+answers: "how deep did the cutter, shank or holder (vertical bodies, entering from above) meet the
+material present when the segment started". The heightfield answers it exactly at every cell centre,
+measured against the material before each segment in time order, which the order-free solid cannot tell
+without one boolean per segment. Where the two models of the material differ (a side entry under
+material that stays above the flutes: an undercut), the cross-check (`--remover both`) says so.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import manifold3d as mf
+import numpy as np
+import numpy.typing as npt
+import trimesh
+
+from vmcheck.errors import UsageError
+from vmcheck.removal.base import CutReport, StockGrid, ToolPath
+from vmcheck.removal.heightfield import HeightfieldRemover
+from vmcheck.removal.sweep_solids import Pieces, cutter_points, linear_pieces, merge_runs
+from vmcheck.removal.tiles import TileStats, cut_tiled, manifold_from_arrays
+from vmcheck.setup import Box, MeshShape, Shape
+
+__all__ = [
+    "DEFAULT_CHORD_TOL_MM",
+    "DEFAULT_FACET_TOL_MM",
+    "ExactRemover",
+    "ExactStats",
+    "solid_to_trimesh",
+    "stock_solid",
+]
+
+F64 = npt.NDArray[np.float64]
+
+DEFAULT_CHORD_TOL_MM = 0.002
+"""Largest sagitta of an arc's chords, and twice the largest deviation a merged run may have."""
+
+DEFAULT_FACET_TOL_MM = 0.01
+"""Largest radial error of the polygonised cutter: a fifth of the usual 0.05 mm deviation tolerance, and
+the knob that sets the exact engine's cost (a ball's vertex count grows as 1/tol)."""
+
+
+def stock_solid(stock: Shape) -> mf.Manifold:
+    """The setup's stock as a manifold3d solid (WCS, mm).
+
+    Raises:
+        UsageError: a mesh stock that is not a closed manifold (manifold3d cannot subtract from it).
+    """
+    if isinstance(stock, Box):
+        lo, hi = np.asarray(stock.min_mm, np.float64), np.asarray(stock.max_mm, np.float64)
+        return mf.Manifold.cube(tuple(float(v) for v in hi - lo)).translate(tuple(float(v) for v in lo))
+    assert isinstance(stock, MeshShape)
+    m = manifold_from_arrays(stock.mesh.vertices, stock.mesh.faces)
+    if m.status() != mf.Error.NoError or m.is_empty():
+        raise UsageError(f"the stock mesh is not a closed manifold ({m.status().name}); the exact remover needs one")
+    return m
+
+
+def solid_to_trimesh(solid: mf.Manifold) -> trimesh.Trimesh:
+    """A manifold3d solid as a trimesh (shared vertices; watertight when the solid is)."""
+    mesh = solid.to_mesh()
+    return trimesh.Trimesh(
+        vertices=np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3],
+        faces=np.asarray(mesh.tri_verts, dtype=np.int64),
+        process=False,
+    )
+
+
+@dataclass
+class ExactStats:
+    """Counts and times of the last solid build."""
+
+    pieces: int = 0
+    runs: int = 0
+    tiles: TileStats | None = None
+    build_s: float = 0.0
+    triangles: int = 0
+    notes: list[str] = field(default_factory=list)
+
+
+class ExactRemover:
+    """Material removal on a manifold3d solid of the stock, satisfying `vmcheck.removal.Remover`.
+
+    Args:
+        stock: the setup's stock (Box or closed MeshShape, WCS, mm).
+        resolution_mm: cell size of the companion heightfield (cut reports, `stock_grid`).
+        chord_tol_mm: arc chord sagitta and collinear-merge tolerance.
+        facet_tol_mm: radial error of the polygonised cutters.
+        workers: processes for the tiles (default: all cores).
+        tiled: False subtracts every sweep from the whole stock in one batch (the benchmark's reference).
+    """
+
+    name = "exact"
+
+    def __init__(
+        self,
+        stock: Shape,
+        *,
+        resolution_mm: float = 0.1,
+        chord_tol_mm: float = DEFAULT_CHORD_TOL_MM,
+        facet_tol_mm: float = DEFAULT_FACET_TOL_MM,
+        workers: int | None = None,
+        tiled: bool = True,
+    ) -> None:
+        for what, v in (("chord tolerance", chord_tol_mm), ("facet tolerance", facet_tol_mm)):
+            if not (v > 0 and np.isfinite(v)):
+                raise UsageError(f"the exact remover's {what} must be a positive length, not {v}")
+        self.stock = stock
+        self.chord_tol_mm = float(chord_tol_mm)
+        self.facet_tol_mm = float(facet_tol_mm)
+        self.workers = workers
+        self.tiled = tiled
+        self.heightfield = HeightfieldRemover(stock, resolution_mm=resolution_mm)
+        self._stock_solid = stock_solid(stock)
+        self._pieces: list[tuple[Pieces, tuple[F64, ...]]] = []
+        self._solid: mf.Manifold | None = None
+        self._paths: list[ToolPath] = []
+        self.stats = ExactStats()
+
+    @property
+    def paths(self) -> tuple[ToolPath, ...]:
+        """Every path cut so far, in order (the deviation check names the line whose sweep cut a point)."""
+        return tuple(self._paths)
+
+    def cut(self, path: ToolPath) -> CutReport:
+        """Record the path's sweeps for the solid and report each segment's engagement (see the module)."""
+        report = self.heightfield.cut(path)
+        if len(path):
+            cutters = tuple(
+                cutter_points(s, self.facet_tol_mm) if s is not None else np.zeros((1, 3)) for s in path.tools
+            )
+            self._pieces.append((linear_pieces(path, self.chord_tol_mm), cutters))
+            self._paths.append(path)
+            self._solid = None
+        return report
+
+    def solid(self) -> mf.Manifold:
+        """The as-cut stock: the stock minus every sweep cut so far (built on first call, then cached)."""
+        if self._solid is not None:
+            return self._solid
+        t = time.perf_counter()
+        solid = self._stock_solid
+        stats = ExactStats()
+        for pieces, cutters in self._pieces:
+            runs = merge_runs(pieces, self.chord_tol_mm)
+            stats.pieces += int(pieces.a.shape[0])
+            stats.runs += int(runs.first.shape[0])
+            solid, stats.tiles = cut_tiled(
+                solid, isinstance(self.stock, Box), runs, cutters, workers=self.workers, tiled=self.tiled
+            )
+        status = solid.status()
+        if status != mf.Error.NoError:
+            raise RuntimeError(f"manifold3d failed on the as-cut solid: {status.name}")
+        stats.build_s = time.perf_counter() - t
+        stats.triangles = int(solid.num_tri())
+        self.stats = stats
+        self._solid = solid
+        return solid
+
+    def stock_solid(self) -> mf.Manifold:
+        """The stock before any cut."""
+        return self._stock_solid
+
+    def stock_grid(self) -> StockGrid:
+        """The solid sampled on the companion heightfield's cells: top = first surface from above.
+
+        `line`/`file` are the heightfield's (the line that last lowered the cell); `floor` the stock's.
+        """
+        hf = self.heightfield.stock_grid()
+        top = sample_top(solid_to_trimesh(self.solid()), hf)
+        top = np.where(np.isfinite(hf.top), np.where(np.isfinite(top), top, hf.floor), np.nan)
+        return StockGrid(hf.x0, hf.y0, hf.cell_mm, top.astype(np.float32), hf.floor, hf.line, hf.file)
+
+
+def sample_top(mesh: trimesh.Trimesh, grid: StockGrid) -> npt.NDArray[np.float32]:
+    """z of the first surface of `mesh` a vertical ray from above meets at each cell centre, NaN for none."""
+    ny, nx = grid.shape
+    out = np.full((ny, nx), np.nan, np.float32)
+    if len(mesh.faces) == 0:
+        return out
+    xs, ys = grid.cell_centres()
+    z0 = float(mesh.bounds[1, 2]) + 1.0
+    rows = max(1, (1 << 20) // max(nx, 1))
+    for j0 in range(0, ny, rows):
+        j1 = min(ny, j0 + rows)
+        x = np.broadcast_to(xs[None, :], (j1 - j0, nx)).ravel()
+        y = np.broadcast_to(ys[j0:j1, None], (j1 - j0, nx)).ravel()
+        org = np.column_stack([x, y, np.full(x.shape, z0)])
+        dirs = np.broadcast_to(np.array([0.0, 0.0, -1.0]), org.shape)
+        loc, ray, _ = mesh.ray.intersects_location(org, dirs, multiple_hits=False)
+        z = np.full(x.shape, np.nan)
+        z[ray] = loc[:, 2]
+        out[j0:j1] = z.reshape(j1 - j0, nx)
+    return out

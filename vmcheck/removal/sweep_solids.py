@@ -1,0 +1,242 @@
+"""The solids the exact remover subtracts: polygonised cutters, tessellated arcs, and their swept hulls.
+
+A cutter is the solid of revolution of its `ToolShape` profile (tip at the origin, +Z up to the flute
+length), polygonised as rings of `n` vertices. The ring's vertices sit on a circle of radius
+ρ = 2r / (1 + cos(π/n)), so the polygon is neither inscribed nor circumscribed: its edge midpoints lie at
+ρ·cos(π/n) and its vertices at ρ, both within r·tan²(π/2n) of the true radius r, half the error of an
+inscribed polygon with the same vertex count. The profile of a ball or bull is thinned to the chords that
+stay within the same error of the sampled arc. So every polygonised cutter lies within `facet_tol_mm` of
+the true one (the facet bound).
+
+The swept solid of a convex cutter along a straight move is exactly the convex hull of the cutter at both
+ends. An arc is split into chords whose sagitta is at most `chord_tol_mm`; consecutive straight pieces of
+one tool whose intermediate points stay within `chord_tol_mm / 2` of the run's chord are merged into one
+hull of the cutter at all their points (at most `MAX_RUN` points): that hull contains the union of the
+pieces' sweeps and lies within `chord_tol_mm` of it, so merging over-cuts by at most `chord_tol_mm`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba  # type: ignore[import-untyped]  # numba ships no stubs
+import numpy as np
+import numpy.typing as npt
+
+from vmcheck.removal.base import ToolPath, ToolShape
+
+__all__ = [
+    "MAX_RUN",
+    "Pieces",
+    "Runs",
+    "cutter_points",
+    "linear_pieces",
+    "merge_runs",
+    "ring_segments",
+]
+
+F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
+
+MAX_RUN = 24
+"""Most cutter positions in one merged hull: bounds the hull's point count (and its cost)."""
+
+_CONTIGUOUS_MM = 1e-6  # a piece continues the previous one when it starts within this of its end
+
+
+def ring_segments(radius_mm: float, facet_tol_mm: float) -> int:
+    """Vertices per ring so that the mid-radius polygon stays within `facet_tol_mm` of the circle.
+
+    The error of the mid-radius polygon is r·tan²(π/2n); the count is a multiple of 4 (so the polygon is
+    symmetric in x and y), at least 8.
+    """
+    if radius_mm <= 0:
+        return 8
+    half = math.atan(math.sqrt(max(facet_tol_mm, 1e-9) / radius_mm))
+    n = math.ceil(math.pi / (2.0 * half))
+    return max(8, 4 * math.ceil(n / 4))
+
+
+def _thin_profile(r: F64, h: F64, tol: float) -> tuple[F64, F64]:
+    """The profile points to keep so that every dropped point is within `tol` of its kept chord."""
+    keep = [0]
+    i = 0
+    n = r.shape[0]
+    while i < n - 1:
+        j = i + 1
+        # extend the chord while every point between stays close to it (profiles are ≤ a few hundred points)
+        while j + 1 < n:
+            p0 = np.array([r[i], h[i]])
+            d = np.array([r[j + 1], h[j + 1]]) - p0
+            q = np.column_stack([r[i + 1 : j + 1], h[i + 1 : j + 1]]) - p0
+            dist = np.abs(q[:, 0] * d[1] - q[:, 1] * d[0]) / max(float(np.hypot(*d)), 1e-300)
+            if dist.max() > tol:
+                break
+            j += 1
+        keep.append(j)
+        i = j
+    k = np.asarray(keep)
+    return r[k], h[k]
+
+
+def cutter_points(shape: ToolShape, facet_tol_mm: float) -> F64:
+    """Vertices of the polygonised cutting part of `shape` (tool frame, tip at the origin), (V, 3) mm.
+
+    The flutes only: the shank and holder do not cut (touching material with them is a collision, which
+    the stock checks report). Only the convex hull of these points is ever used.
+    """
+    n = ring_segments(shape.radius, facet_tol_mm / 2.0)
+    r, h = _thin_profile(np.asarray(shape.profile_r), np.asarray(shape.profile_h), facet_tol_mm / 2.0)
+    top = max(float(shape.flute_length), float(h[-1]))
+    rings_r = np.append(r, shape.radius)
+    rings_h = np.append(h, top)
+    ang = 2.0 * np.pi * (np.arange(n) + 0.5) / n
+    scale = 2.0 / (1.0 + math.cos(math.pi / n))
+    pts = [np.zeros((1, 3))]  # the tip (on the axis: the profile starts at r = 0)
+    for rr, hh in zip(rings_r, rings_h, strict=True):
+        if rr <= 0:
+            continue
+        rho = rr * scale
+        pts.append(np.column_stack([rho * np.cos(ang), rho * np.sin(ang), np.full(n, hh)]))
+    return np.vstack(pts)
+
+
+@dataclass(frozen=True)
+class Pieces:
+    """The tool path as straight pieces: piece k runs `a[k]` → `b[k]` with tool `tool[k]` and belongs to
+    path segment `segment[k]` (an arc gives several pieces)."""
+
+    a: F64  # (K, 3)
+    b: F64  # (K, 3)
+    tool: I64  # (K,)
+    segment: I64  # (K,)
+
+
+def linear_pieces(path: ToolPath, chord_tol_mm: float) -> Pieces:
+    """Every cutting segment of `path` as straight pieces; arcs split so no chord strays > `chord_tol_mm`.
+
+    Segments without a tool shape or with NaN coordinates cut nothing and are left out.
+    """
+    s = len(path)
+    tool = path.tool.astype(np.int64)
+    known = np.array([t is not None for t in path.tools] + [False], dtype=bool)
+    ok = (tool >= 0) & known[np.where((tool >= 0) & (tool < len(path.tools)), tool, len(path.tools))]
+    ok &= np.isfinite(path.start).all(1) & np.isfinite(path.end).all(1)
+    arc = ok & np.isfinite(path.arc_centre).all(1) & (path.arc_sweep != 0)
+    # chords per arc: sagitta R(1 − cos(θ/2k)) ≤ tol
+    centre, normal, sweep = path.arc_centre, path.arc_normal, path.arc_sweep
+    nrm = normal / np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+    rel = path.start - centre
+    axial0 = (rel * nrm).sum(1)
+    radial = rel - axial0[:, None] * nrm
+    rad = np.linalg.norm(radial, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        step = 2.0 * np.arccos(np.clip(1.0 - chord_tol_mm / np.maximum(rad, 1e-300), -1.0, 1.0))
+        k = np.where(arc, np.ceil(np.abs(sweep) / np.maximum(step, 1e-9)), 1.0)
+    k = np.where(ok, np.clip(k, 1, 1 << 16), 0).astype(np.int64)
+    seg = np.repeat(np.arange(s, dtype=np.int64), k)
+    first = np.cumsum(k) - k
+    j = np.arange(seg.shape[0], dtype=np.int64) - first[seg]  # piece index within its segment
+    kk = k[seg].astype(np.float64)
+    t0, t1 = j / kk, (j + 1) / kk
+    a = path.start[seg] + (path.end[seg] - path.start[seg]) * t0[:, None]
+    b = path.start[seg] + (path.end[seg] - path.start[seg]) * t1[:, None]
+    on_arc = arc[seg]
+    if np.any(on_arc):
+        ia = np.flatnonzero(on_arc)
+        sa = seg[ia]
+        axial1 = ((path.end[sa] - centre[sa]) * nrm[sa]).sum(1)
+        for t, out in ((t0[ia], a), (t1[ia], b)):
+            ang = sweep[sa] * t
+            u = radial[sa]
+            w = np.cross(nrm[sa], u)
+            pos = (
+                centre[sa]
+                + u * np.cos(ang)[:, None]
+                + w * np.sin(ang)[:, None]
+                + (axial0[sa] + (axial1 - axial0[sa]) * t)[:, None] * nrm[sa]
+            )
+            out[ia] = pos
+        # the ends are the programmed points, not the rotated start (they may differ by rounding)
+        last = ia[j[ia] == k[sa] - 1]
+        b[last] = path.end[seg[last]]
+    return Pieces(a=a, b=b, tool=tool[seg], segment=seg)
+
+
+@dataclass(frozen=True)
+class Runs:
+    """Merged pieces: run r covers pieces `first[r]` … `first[r] + count[r] − 1`, i.e. the cutter at
+    `points[offset[r] : offset[r] + count[r] + 1]`."""
+
+    first: I64
+    count: I64
+    offset: I64
+    points: F64  # (P, 3)
+    tool: I64  # (R,)
+
+
+@numba.njit(cache=True)  # type: ignore[misc]
+def _merge(a: F64, b: F64, tool: I64, tol: float, max_run: int, contiguous: float, out: I64) -> int:
+    """Greedy runs over contiguous pieces of one tool whose points stay within `tol` of the chord."""
+    n = a.shape[0]
+    r = 0
+    i = 0
+    while i < n:
+        j = i  # the run is pieces i..j
+        while j + 1 < n and j + 1 - i < max_run:
+            c = j + 1
+            if tool[c] != tool[i]:
+                break
+            gap = 0.0
+            for d in range(3):
+                gap += (a[c, d] - b[j, d]) ** 2
+            if gap > contiguous * contiguous:
+                break
+            # chord from a[i] to b[c]: every intermediate end point within tol, and moving forward
+            ch0, ch1, ch2 = b[c, 0] - a[i, 0], b[c, 1] - a[i, 1], b[c, 2] - a[i, 2]
+            ln2 = ch0 * ch0 + ch1 * ch1 + ch2 * ch2
+            if ln2 <= 0.0:
+                break
+            good = True
+            for m in range(i, c + 1):
+                s0, s1, s2 = b[m, 0] - a[m, 0], b[m, 1] - a[m, 1], b[m, 2] - a[m, 2]
+                if s0 * ch0 + s1 * ch1 + s2 * ch2 <= 0.0:
+                    good = False
+                    break
+                if m < c:
+                    q0, q1, q2 = b[m, 0] - a[i, 0], b[m, 1] - a[i, 1], b[m, 2] - a[i, 2]
+                    t = (q0 * ch0 + q1 * ch1 + q2 * ch2) / ln2
+                    e0, e1, e2 = q0 - t * ch0, q1 - t * ch1, q2 - t * ch2
+                    if e0 * e0 + e1 * e1 + e2 * e2 > tol * tol:
+                        good = False
+                        break
+            if not good:
+                break
+            j = c
+        out[r] = i
+        r += 1
+        i = j + 1
+    return r
+
+
+def merge_runs(pieces: Pieces, chord_tol_mm: float, *, max_run: int = MAX_RUN) -> Runs:
+    """Merge consecutive nearly collinear pieces (see the module notes) into runs of cutter positions."""
+    n = pieces.a.shape[0]
+    if n == 0:
+        z = np.zeros(0, np.int64)
+        return Runs(z, z, z, np.zeros((0, 3)), z)
+    starts = np.empty(n, np.int64)
+    r = _merge(
+        np.ascontiguousarray(pieces.a), np.ascontiguousarray(pieces.b), pieces.tool,
+        chord_tol_mm / 2.0, max(1, max_run), _CONTIGUOUS_MM, starts,
+    )
+    first = starts[:r].copy()
+    count = np.diff(np.append(first, n))
+    offset = first + np.arange(r)  # each run adds one point (its start) to its pieces' end points
+    idx = np.repeat(np.arange(r), count + 1)
+    local = np.arange(idx.shape[0]) - offset[idx]
+    pts = np.where(
+        (local == 0)[:, None], pieces.a[first[idx]], pieces.b[first[idx] + np.maximum(local - 1, 0)]
+    )
+    return Runs(first=first, count=count, offset=offset, points=pts, tool=pieces.tool[first])

@@ -109,6 +109,10 @@ def verify_command(
         float | None,
         typer.Option("--chord-tol", help="Exact remover: arc chord tolerance, mm (default 0.002).", min=1e-6),
     ] = None,
+    facet_tol: Annotated[
+        float | None,
+        typer.Option("--facet-tol", help="Exact remover: cutter polygon tolerance, mm (default 0.01).", min=1e-5),
+    ] = None,
     export_stock: Annotated[
         Path | None,
         typer.Option("--export-stock", help="Write the as-cut solid (.stl or .3mf; exact and both)."),
@@ -142,6 +146,7 @@ def verify_command(
             junit=junit,
             ipo_s=ipo_ms / 1000.0,
             chord_tol_mm=chord_tol,
+            facet_tol_mm=facet_tol,
             export_stock=export_stock,
         )
     print_summary(result, Console())

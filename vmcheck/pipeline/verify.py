@@ -25,7 +25,8 @@ from vmcheck.pipeline.exact_checks import exact_checks
 from vmcheck.pipeline.outputs import refuse_inputs_as_output
 from vmcheck.recording import read_recording
 from vmcheck.removal.base import Remover, ToolPath
-from vmcheck.removal.exact import DEFAULT_CHORD_TOL_MM, ExactRemover
+from vmcheck.removal.export import check_export_path
+from vmcheck.removal.exact import DEFAULT_CHORD_TOL_MM, DEFAULT_FACET_TOL_MM, ExactRemover
 from vmcheck.removal.heightfield import HeightfieldRemover
 from vmcheck.removal.toolpath import toolpath_from_stream
 from vmcheck.report.json_report import write_json
@@ -105,17 +106,21 @@ def verify(
     junit: Path | None = None,
     ipo_s: float = 0.004,
     chord_tol_mm: float | None = None,
+    facet_tol_mm: float | None = None,
     export_stock: Path | None = None,
 ) -> VerifyResult:
     """Verify a recording (`.mcap`) or an NC program against its setup and, when given, the target part.
 
-    `remover`: "heightfield", "exact" (a manifold3d solid; `chord_tol_mm` for arcs) or "both" (the exact
+    `remover`: "heightfield", "exact" (a manifold3d solid; `chord_tol_mm` for arcs,
+    `facet_tol_mm` for the polygonised cutters) or "both" (the exact
     deviation plus `remover_disagreement` findings where the engines differ); `export_stock` writes the
     as-cut solid (exact and both only).
     """
     refuse_inputs_as_output([report_json, junit, export_stock], [input_path, setup, target])
     if export_stock is not None and remover == "heightfield":
         raise UsageError("--export-stock writes the exact solid: use it with --remover exact or both")
+    if export_stock is not None:
+        check_export_path(export_stock)
     timings: dict[str, float] = {}
     t = time.perf_counter()
     inp = _load(input_path, setup, ipo_s)
@@ -144,7 +149,12 @@ def verify(
         hf: Remover = (
             HeightfieldRemover(s.stock, resolution_mm=resolution)
             if remover == "heightfield"
-            else ExactRemover(s.stock, resolution_mm=resolution, chord_tol_mm=chord_tol_mm or DEFAULT_CHORD_TOL_MM)
+            else ExactRemover(
+                s.stock,
+                resolution_mm=resolution,
+                chord_tol_mm=chord_tol_mm or DEFAULT_CHORD_TOL_MM,
+                facet_tol_mm=facet_tol_mm or DEFAULT_FACET_TOL_MM,
+            )
         )
         cut = hf.cut(path)
         timings["remove_s"] = time.perf_counter() - t

@@ -161,10 +161,12 @@ def cut_tiled(
     workers: int | None = None,
     per_tile: int = SWEEPS_PER_TILE,
     tiled: bool = True,
+    in_process_below: int = _IN_PROCESS_BELOW,
 ) -> tuple[mf.Manifold, TileStats]:
     """`stock` minus the swept hull of every run (cutter point sets by tool index), and what it took.
 
-    `tiled=False` is the reference: one batch subtraction of every sweep from the whole stock.
+    `tiled=False` is the reference: one batch subtraction of every sweep from the whole stock. Below
+    `in_process_below` sweeps the tiles run in this process (starting workers would cost more).
     """
     bounds = np.asarray(stock.bounding_box(), dtype=np.float64).reshape(2, 3)
     lo, hi = _aabbs(runs, cutters)
@@ -184,7 +186,7 @@ def cut_tiled(
     job = _Job(arrays, stock_is_box, boxes, members, runs.points, runs.offset, runs.count, runs.tool,
                cutters)
     n_workers = max(1, min(workers or os.cpu_count() or 1, len(members)))
-    if keep.shape[0] < _IN_PROCESS_BELOW:
+    if keep.shape[0] < in_process_below:
         n_workers = 1
     pieces: list[mf.Manifold] = []
     hulls = 0

@@ -1,0 +1,283 @@
+"""The exact remover: swept hulls against the analytic sweep, arcs and merged runs within their
+tolerances, tiles equal to one whole-stock subtraction, cut reports equal to the heightfield's, export,
+and the cross-check finding an undercut the heightfield cannot represent."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import manifold3d as mf
+import numpy as np
+import pytest
+import trimesh
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vmcheck.checks.cross_check import cross_check, disagreement_bound
+from vmcheck.errors import UsageError
+from vmcheck.removal.base import ToolPath, ToolShape
+from vmcheck.removal.exact import ExactRemover, solid_to_trimesh
+from vmcheck.removal.heightfield import HeightfieldRemover
+from vmcheck.removal.sweep_solids import Pieces, cutter_points, linear_pieces, merge_runs, ring_segments
+from vmcheck.removal.tiles import cut_tiled
+from vmcheck.setup import Box
+from vmcheck.types import FindingKind, MotionMode
+
+FACET = 0.01
+CHORD = 0.002
+
+
+def _shape(kind: str = "flat", radius: float = 3.0, flutes: float = 8.0) -> ToolShape:
+    if kind == "flat":
+        r, h = np.array([0.0, radius]), np.array([0.0, 0.0])
+    else:
+        th = np.linspace(0.0, np.pi / 2, 129)
+        r = radius * np.sin(th)
+        h = radius - radius * np.cos(th)
+        r[-1] = radius
+    return ToolShape(
+        key=kind, radius=radius, profile_r=r, profile_h=h, flute_length=flutes, length=40.0,
+        shank_radius=radius, holder_z0=np.array([40.0]), holder_z1=np.array([80.0]),
+        holder_radius=np.array([15.0]),
+    )
+
+
+def _path(points: list[tuple[float, float, float]], shape: ToolShape, *, arcs: dict[int, tuple] | None = None
+          ) -> ToolPath:
+    p = np.asarray(points, dtype=np.float64)
+    n = p.shape[0] - 1
+    centre = np.full((n, 3), np.nan)
+    normal = np.zeros((n, 3))
+    sweep = np.zeros(n)
+    for k, (c, nrm, sw) in (arcs or {}).items():
+        centre[k], normal[k], sweep[k] = c, nrm, sw
+    t0 = np.arange(n, dtype=np.float64)
+    return ToolPath(
+        start=p[:-1], end=p[1:], arc_centre=centre, arc_normal=normal, arc_sweep=sweep,
+        tool=np.zeros(n, np.int16), motion=np.full(n, int(MotionMode.FEED), np.uint8),
+        spindle_rpm=np.full(n, 8000.0), line=np.arange(10, 10 + n, dtype=np.int32),
+        file=np.zeros(n, np.int16), t0_s=t0, t1_s=t0 + 1.0, sample0=np.arange(n, dtype=np.int64),
+        tools=(shape,), files=("part.mpf",),
+    )
+
+
+BOX = Box(min_mm=(0.0, 0.0, -20.0), max_mm=(60.0, 60.0, 0.0))
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    x0=st.floats(12.0, 20.0),
+    y0=st.floats(12.0, 48.0),
+    length=st.floats(0.5, 25.0),
+    angle=st.floats(0.0, 2 * math.pi),
+    depth=st.floats(1.0, 8.0),
+)
+def test_flat_sweep_volume_is_the_analytic_one(x0: float, y0: float, length: float, angle: float,
+                                               depth: float) -> None:
+    """A flat cutter moving horizontally at depth h removes πr²h + 2r·h·L, to the facet bound."""
+    r = 3.0
+    x1, y1 = x0 + length * math.cos(angle), y0 + length * math.sin(angle)
+    x1 = min(max(x1, 4.0), 56.0)
+    y1 = min(max(y1, 4.0), 56.0)
+    ln = math.hypot(x1 - x0, y1 - y0)
+    ex = ExactRemover(BOX, resolution_mm=0.5, facet_tol_mm=FACET, chord_tol_mm=CHORD)
+    ex.cut(_path([(x0, y0, -depth), (x1, y1, -depth)], _shape("flat", r, flutes=12.0)))
+    removed = 60.0 * 60.0 * 20.0 - ex.solid().volume()
+    analytic = math.pi * r * r * depth + 2 * r * depth * ln
+    bound = depth * FACET * (2 * math.pi * r + 2 * ln) + 1e-6 * analytic
+    assert abs(removed - analytic) <= bound, (removed, analytic, bound)
+
+
+@settings(max_examples=8, deadline=None)
+@given(
+    a=st.tuples(st.floats(15.0, 45.0), st.floats(15.0, 45.0), st.floats(-6.0, -1.0)),
+    b=st.tuples(st.floats(15.0, 45.0), st.floats(15.0, 45.0), st.floats(-6.0, -1.0)),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_ball_sweep_contains_the_cutter_and_nothing_more(a: tuple, b: tuple, seed: int) -> None:
+    """Points inside the true ball sweep by more than the facet bound are removed; points outside it by
+    more than the bound are not (sampled around the segment)."""
+    r = 3.0
+    shape = _shape("ball", r)
+    ex = ExactRemover(BOX, resolution_mm=0.5, facet_tol_mm=FACET, chord_tol_mm=CHORD)
+    ex.cut(_path([a, b], shape))
+    mesh = solid_to_trimesh(ex.solid())
+    rng = np.random.default_rng(seed)
+    pa, pb = np.asarray(a), np.asarray(b)
+    t = rng.uniform(0.0, 1.0, 400)
+    centre = pa + (pb - pa) * t[:, None] + [0.0, 0.0, r]  # ball centre along the move
+    d = rng.normal(size=(400, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    d[:, 2] = -np.abs(d[:, 2])  # the lower half: the ball part of the cutter
+    inside = centre + d * (r - 3 * FACET) * rng.uniform(0.3, 1.0, (400, 1))
+    # distance of a point to the true sweep's ball part: to the segment of centres, minus r
+    q = centre + d * (r + 3 * FACET)
+    seg = pb - pa
+    tt = np.clip(((q - [0, 0, r] - pa) @ seg) / max(float(seg @ seg), 1e-12), 0, 1)
+    nearest = pa + tt[:, None] * seg + [0, 0, r]
+    truly_out = (np.linalg.norm(q - nearest, axis=1) > r + 2 * FACET) & (q[:, 2] < nearest[:, 2])
+    inside = inside[inside[:, 2] < 0]
+    assert not mesh.contains(inside).any()
+    outside = q[truly_out & (q[:, 2] < -1e-3)]
+    assert mesh.contains(outside).all()
+
+
+@settings(max_examples=25, deadline=None)
+@given(radius=st.floats(0.5, 40.0), sweep=st.floats(0.1, 6.0), pitch=st.floats(-2.0, 2.0))
+def test_arc_chords_stay_within_the_chord_tolerance(radius: float, sweep: float, pitch: float) -> None:
+    c = np.array([30.0, 30.0, -5.0])
+    start = c + [radius, 0.0, 0.0]
+    end = c + [radius * math.cos(sweep), radius * math.sin(sweep), pitch]
+    path = _path([tuple(start), tuple(end)], _shape(), arcs={0: (c, np.array([0.0, 0.0, 1.0]), sweep)})
+    p = linear_pieces(path, CHORD)
+    assert np.allclose(p.a[0], start) and np.allclose(p.b[-1], end)
+    assert np.allclose(p.a[1:], p.b[:-1])
+    ends = np.vstack([p.a, p.b[-1:]])
+    assert np.allclose(np.hypot(ends[:, 0] - c[0], ends[:, 1] - c[1]), radius, atol=1e-9)
+    mid = (p.a + p.b) / 2
+    sag = radius - np.hypot(mid[:, 0] - c[0], mid[:, 1] - c[1])
+    assert sag.max() <= CHORD * (1 + 1e-9)
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(2, 80), wave=st.floats(0.0, 0.05), step=st.floats(0.05, 1.0))
+def test_merged_runs_stay_within_half_the_chord_tolerance(n: int, wave: float, step: float) -> None:
+    x = np.arange(n + 1) * step
+    pts = np.column_stack([x, np.zeros_like(x), wave * np.sin(x)])
+    pieces = Pieces(a=pts[:-1], b=pts[1:], tool=np.zeros(n, np.int64), segment=np.arange(n))
+    runs = merge_runs(pieces, CHORD)
+    assert runs.count.sum() == n
+    for r in range(runs.first.shape[0]):
+        q = runs.points[runs.offset[r] : runs.offset[r] + runs.count[r] + 1]
+        assert np.allclose(q[0], pts[runs.first[r]]) and np.allclose(q[-1], pts[runs.first[r] + runs.count[r]])
+        ch = q[-1] - q[0]
+        rel = q - q[0]
+        off = rel - np.outer(rel @ ch / (ch @ ch), ch)
+        assert np.linalg.norm(off, axis=1).max() <= CHORD / 2 + 1e-12
+    if wave == 0.0:
+        assert runs.first.shape[0] == math.ceil(n / 24)  # collinear: only the run cap splits
+
+
+def test_ring_segments_meet_the_facet_bound() -> None:
+    for r in (0.5, 3.0, 5.0, 20.0):
+        n = ring_segments(r, FACET)
+        assert r * math.tan(math.pi / (2 * n)) ** 2 <= FACET and n % 4 == 0
+    pts = cutter_points(_shape("ball"), FACET)
+    rad = np.hypot(pts[:, 0], pts[:, 1])
+    assert rad.max() <= 3.0 + FACET and pts[:, 2].min() == 0.0
+
+
+def test_tiles_in_parallel_equal_one_whole_stock_subtraction() -> None:
+    rng = np.random.default_rng(5)
+    pts = np.cumsum(rng.uniform(-2.0, 2.0, (120, 3)), axis=0) * [1, 1, 0.1] + [30, 30, -3]
+    pts[:, :2] = np.clip(pts[:, :2], 2, 58)
+    shape = _shape("ball")
+    pieces = linear_pieces(_path([tuple(p) for p in pts], shape), CHORD)
+    runs = merge_runs(pieces, CHORD)
+    cutters = (cutter_points(shape, 0.05),)
+    stock = mf.Manifold.cube((60.0, 60.0, 20.0)).translate((0.0, 0.0, -20.0))
+    whole, _ = cut_tiled(stock, True, runs, cutters, tiled=False)
+    tiled, stats = cut_tiled(stock, True, runs, cutters, per_tile=20, workers=2, in_process_below=0)
+    assert stats.tiles > 4 and stats.workers == 2
+    assert tiled.status() == mf.Error.NoError and tiled.genus() == whole.genus()
+    assert abs(tiled.volume() - whole.volume()) <= 1e-5 * whole.volume()
+
+
+def test_cut_reports_are_the_heightfield_s() -> None:
+    path = _path([(-10.0, 30.0, -2.0), (30.0, 30.0, -2.0), (30.0, 30.0, 5.0)], _shape("flat"))
+    a = ExactRemover(BOX, resolution_mm=0.25).cut(path)
+    b = HeightfieldRemover(BOX, resolution_mm=0.25).cut(path)
+    for x, y in ((a.cut_depth, b.cut_depth), (a.shank_depth, b.shank_depth), (a.holder_depth, b.holder_depth)):
+        assert np.array_equal(x, y)
+    assert a.cut_depth[0] == pytest.approx(2.0)
+
+
+def test_cross_check_finds_an_undercut_where_it_is() -> None:
+    """A side entry with 5 mm flutes at Z-10: the heightfield lowers the columns to -10, the solid keeps
+    the material above Z-5; the disagreement is over the slot, not elsewhere."""
+    ex = ExactRemover(BOX, resolution_mm=0.25)
+    ex.cut(_path([(-10.0, 30.0, -10.0), (20.0, 30.0, -10.0)], _shape("flat", 3.0, flutes=5.0)))
+    grid = ex.heightfield.stock_grid()
+    exact = ex.stock_grid()
+    result = cross_check(grid, exact.top, bound_mm=disagreement_bound(ex.facet_tol_mm, ex.chord_tol_mm))
+    assert len(result.findings) == 1
+    f = result.findings[0]
+    assert f.kind is FindingKind.REMOVER_DISAGREEMENT and f.line == 10
+    assert f.depth_mm == pytest.approx(10.0, abs=1e-3)
+    assert f.position is not None and 0.0 <= f.position[0] <= 23.0 and abs(f.position[1] - 30.0) <= 3.0
+    # and the solid does keep the roof: a point above the slot is in it, one inside the slot is not
+    mesh = solid_to_trimesh(ex.solid())
+    assert mesh.contains([[10.0, 30.0, -2.0]]).all() and not mesh.contains([[10.0, 30.0, -7.5]]).any()
+
+
+def test_cross_check_agrees_on_a_plain_cut() -> None:
+    ex = ExactRemover(BOX, resolution_mm=0.25)
+    pts = [(-5.0, 10.0, -3.0), (50.0, 12.0, -2.0), (52.0, 40.0, -4.0), (10.0, 45.0, -1.5)]
+    ex.cut(_path(pts, _shape("ball")))
+    grid = ex.heightfield.stock_grid()
+    result = cross_check(grid, ex.stock_grid().top, bound_mm=disagreement_bound(FACET, CHORD))
+    assert result.findings == () and result.max_disagreement_mm <= disagreement_bound(FACET, CHORD)
+    # the heightfield's volume and the solid's differ by the cells' discretisation only
+    assert abs(result.heightfield_volume_mm3 - ex.solid().volume()) <= 0.002 * ex.solid().volume()
+
+
+UNDERCUT_SETUP = """
+[machine]
+model = "dmp45v"
+[stock]
+box = { min = [0.0, 0.0, -20.0], max = [40.0, 40.0, 0.0] }
+[[tools]]
+number = 1
+name = "EM10S"
+type = "flat"
+diameter = 10.0
+flute_length = 5.0
+length = 40.0
+shank_diameter = 10.0
+holder = [{ diameter = 40.0, length = 40.0 }]
+flutes = 3
+tool_material = "carbide"
+[material]
+name = "aluminium"
+"""
+
+UNDERCUT_PROGRAM = """N10 G90 G94 G17 G71
+N20 T1 D1
+N30 M6
+N40 S8000 M3
+N50 G54
+N60 G0 X-10 Y20 Z5
+N70 G0 Z-10
+N80 G1 X20 F500
+N90 G0 Z50
+N100 M30
+"""
+
+
+def test_verify_both_reports_the_undercut_and_exports_the_solid(tmp_path: Path) -> None:
+    from vmcheck.pipeline.verify import verify
+
+    (tmp_path / "setup.toml").write_text(UNDERCUT_SETUP)
+    prog = tmp_path / "side.mpf"
+    prog.write_text(UNDERCUT_PROGRAM)
+    out = tmp_path / "cut.stl"
+    result = verify(prog, setup=tmp_path / "setup.toml", remover="both", resolution_mm=0.25, export_stock=out)
+    kinds = {f.kind for f in result.findings}
+    assert FindingKind.REMOVER_DISAGREEMENT in kinds and FindingKind.SHANK_COLLISION in kinds
+    dis = [f for f in result.findings if f.kind is FindingKind.REMOVER_DISAGREEMENT]
+    assert len(dis) == 1 and dis[0].line == 8 and dis[0].depth_mm == pytest.approx(10.0, abs=1e-3)
+    assert dis[0].position is not None and abs(dis[0].position[1] - 20.0) <= 5.0
+    assert "remover_disagreement" in result.checks
+    mesh = trimesh.load(out, force="mesh")
+    # the Ø10 flutes, 5 high, from x = 0 to 20 (and the end's half disc), and the retract's bore at X20
+    # up through the 5 mm roof
+    slot = (10 * 20 + math.pi * 25 / 2) * 5 + math.pi * 25 * 5
+    assert mesh.is_watertight and mesh.volume == pytest.approx(40 * 40 * 20 - slot, rel=2e-3)
+    # the export never overwrites an input, and needs a solid
+    with pytest.raises(UsageError, match="input"):
+        verify(prog, setup=tmp_path / "setup.toml", remover="exact", export_stock=prog)
+    with pytest.raises(UsageError, match="exact"):
+        verify(prog, setup=tmp_path / "setup.toml", remover="heightfield", export_stock=tmp_path / "x.stl")
+    with pytest.raises(UsageError, match=".stl or .3mf"):
+        verify(prog, setup=tmp_path / "setup.toml", remover="exact", export_stock=tmp_path / "x.obj")

@@ -7,6 +7,7 @@ The data checks at the top need no remover; the `verify` tests import the pipeli
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +19,9 @@ import trimesh
 ROOT = Path(__file__).resolve().parents[1] / "reference_parts"
 CASE_DIRS = sorted(p.parent for p in ROOT.glob("*/expected.toml"))
 SLOW_CASES = frozenset[str]()  # folders whose verify takes > 20 s at their resolution (none measured yet)
+# The exact remover on the surface part (105,000 ball-mill segments) takes far longer than CI allows
+# (docs/exact-remover.md): its exact cases run only with VMCHECK_EXACT_SURFACE=1.
+EXACT_SLOW_CASES = frozenset({"surface"})
 
 
 @dataclass(frozen=True)
@@ -118,18 +122,32 @@ def _matches(finding: Any, want: dict[str, Any]) -> list[str]:
     return why
 
 
-@pytest.mark.parametrize("case", [_param(c) for c in CASES])
-def test_verify(case: Expected) -> None:
+def _remover_param(c: Expected, remover: str) -> Any:
+    marks: list[Any] = [pytest.mark.slow] if c.folder.name in SLOW_CASES else []
+    if remover != "heightfield" and c.folder.name in EXACT_SLOW_CASES:
+        marks = [
+            pytest.mark.slow,
+            pytest.mark.skipif(not os.environ.get("VMCHECK_EXACT_SURFACE"), reason="set VMCHECK_EXACT_SURFACE=1"),
+        ]
+    return pytest.param(c, remover, id=f"{c.id}-{remover}", marks=marks)
+
+
+@pytest.mark.parametrize(
+    ("case", "remover"), [_remover_param(c, r) for r in ("heightfield", "exact", "both") for c in CASES]
+)
+def test_verify(case: Expected, remover: str) -> None:
     from vmcheck.pipeline.verify import verify
-    from vmcheck.types import Severity
+    from vmcheck.types import FindingKind, Severity
 
     result = verify(
         case.program,
         setup=case.setup,
         target=case.target,
-        remover="heightfield",
+        remover=remover,  # type: ignore[arg-type]
         resolution_mm=case.resolution_mm,
     )
+    if remover == "both":  # the engines agree on every reference part
+        assert not [f for f in result.findings if f.kind is FindingKind.REMOVER_DISAGREEMENT]
     errors = [f for f in result.findings if f.severity == Severity.ERROR]
     summary = "\n".join(f"  {f.kind.value} line {f.line} depth {f.depth_mm} at {f.position}" for f in errors)
     assert result.verdict == case.verdict, f"{case.id}: verdict {result.verdict}, findings:\n{summary}"

@@ -66,7 +66,8 @@ def finishing_path(segments: int) -> ToolPath:
         start=pts[:-1], end=pts[1:], arc_centre=np.full((n, 3), np.nan), arc_normal=np.zeros((n, 3)),
         arc_sweep=np.zeros(n), tool=np.zeros(n, np.int16), motion=np.full(n, int(MotionMode.FEED), np.uint8),
         spindle_rpm=np.full(n, 12000.0), line=np.arange(1, n + 1, dtype=np.int32), file=np.zeros(n, np.int16),
-        t0_s=t0, t1_s=t0 + 0.004, sample0=np.arange(n, dtype=np.int64), tools=(em10(),), files=("finish.mpf",),
+        t0_s=t0, t1_s=t0 + 0.004, sample0=np.arange(n, dtype=np.int64), tools=(em10(),),
+        files=("finish.mpf",),
     )
 
 

@@ -150,7 +150,8 @@ def test_merged_runs_stay_within_half_the_chord_tolerance(n: int, wave: float, s
     assert runs.count.sum() == n
     for r in range(runs.first.shape[0]):
         q = runs.points[runs.offset[r] : runs.offset[r] + runs.count[r] + 1]
-        assert np.allclose(q[0], pts[runs.first[r]]) and np.allclose(q[-1], pts[runs.first[r] + runs.count[r]])
+        assert np.allclose(q[0], pts[runs.first[r]])
+        assert np.allclose(q[-1], pts[runs.first[r] + runs.count[r]])
         ch = q[-1] - q[0]
         rel = q - q[0]
         off = rel - np.outer(rel @ ch / (ch @ ch), ch)
@@ -188,8 +189,8 @@ def test_cut_reports_are_the_heightfield_s() -> None:
     path = _path([(-10.0, 30.0, -2.0), (30.0, 30.0, -2.0), (30.0, 30.0, 5.0)], _shape("flat"))
     a = ExactRemover(BOX, resolution_mm=0.25).cut(path)
     b = HeightfieldRemover(BOX, resolution_mm=0.25).cut(path)
-    for x, y in ((a.cut_depth, b.cut_depth), (a.shank_depth, b.shank_depth), (a.holder_depth, b.holder_depth)):
-        assert np.array_equal(x, y)
+    for name in ("cut_depth", "shank_depth", "holder_depth", "first_contact"):
+        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True)
     assert a.cut_depth[0] == pytest.approx(2.0)
 
 
@@ -279,5 +280,5 @@ def test_verify_both_reports_the_undercut_and_exports_the_solid(tmp_path: Path) 
         verify(prog, setup=tmp_path / "setup.toml", remover="exact", export_stock=prog)
     with pytest.raises(UsageError, match="exact"):
         verify(prog, setup=tmp_path / "setup.toml", remover="heightfield", export_stock=tmp_path / "x.stl")
-    with pytest.raises(UsageError, match=".stl or .3mf"):
+    with pytest.raises(UsageError, match=r"\.stl or \.3mf"):
         verify(prog, setup=tmp_path / "setup.toml", remover="exact", export_stock=tmp_path / "x.obj")

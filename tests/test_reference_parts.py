@@ -127,13 +127,19 @@ def _remover_param(c: Expected, remover: str) -> Any:
     if remover != "heightfield" and c.folder.name in EXACT_SLOW_CASES:
         marks = [
             pytest.mark.slow,
-            pytest.mark.skipif(not os.environ.get("VMCHECK_EXACT_SURFACE"), reason="set VMCHECK_EXACT_SURFACE=1"),
+            pytest.mark.skipif(
+                not os.environ.get("VMCHECK_EXACT_SURFACE"), reason="set VMCHECK_EXACT_SURFACE=1"
+            ),
         ]
     return pytest.param(c, remover, id=f"{c.id}-{remover}", marks=marks)
 
 
 @pytest.mark.parametrize(
-    ("case", "remover"), [_remover_param(c, r) for r in ("heightfield", "exact", "both") for c in CASES]
+    ("case", "remover"),
+    # `both` runs the exact engine's whole verify plus the cross-check; `exact` alone once per good program
+    [_remover_param(c, "heightfield") for c in CASES]
+    + [_remover_param(c, "exact") for c in CASES if c.verdict == "pass"]
+    + [_remover_param(c, "both") for c in CASES],
 )
 def test_verify(case: Expected, remover: str) -> None:
     from vmcheck.pipeline.verify import verify

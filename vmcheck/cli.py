@@ -103,7 +103,9 @@ def verify_command(
     ] = None,
     remover: Annotated[
         Literal["heightfield", "exact", "both"],
-        typer.Option("--remover", help="Material removal engine: heightfield, exact (solid) or both (cross-checked)."),
+        typer.Option(
+            "--remover", help="Material removal engine: heightfield, exact (solid) or both (cross-checked)."
+        ),
     ] = "heightfield",
     chord_tol: Annotated[
         float | None,
@@ -111,7 +113,9 @@ def verify_command(
     ] = None,
     facet_tol: Annotated[
         float | None,
-        typer.Option("--facet-tol", help="Exact remover: cutter polygon tolerance, mm (default 0.01).", min=1e-5),
+        typer.Option(
+            "--facet-tol", help="Exact remover: cutter polygon tolerance, mm (default 0.01).", min=1e-5
+        ),
     ] = None,
     export_stock: Annotated[
         Path | None,

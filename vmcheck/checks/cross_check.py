@@ -31,7 +31,7 @@ from scipy import ndimage  # type: ignore[import-untyped]  # no stubs installed;
 from vmcheck.removal.base import StockGrid
 from vmcheck.types import Finding, FindingKind, Severity
 
-__all__ = ["CrossCheckResult", "FLOAT_SLACK_MM", "cross_check", "disagreement_bound"]
+__all__ = ["FLOAT_SLACK_MM", "CrossCheckResult", "cross_check", "disagreement_bound"]
 
 F32 = npt.NDArray[np.float32]
 

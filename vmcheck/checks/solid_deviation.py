@@ -71,7 +71,9 @@ def _to_manifold(mesh: trimesh.Trimesh) -> mf.Manifold:
         )
     )
     if m.status() != mf.Error.NoError:
-        raise ValueError(f"the target is not a closed manifold ({m.status().name}): the solid deviation needs one")
+        raise ValueError(
+            f"the target is not a closed manifold ({m.status().name}): the solid deviation needs one"
+        )
     return m
 
 
@@ -158,15 +160,16 @@ def responsible_lines(paths: tuple[ToolPath, ...], points: F64) -> list[tuple[in
             hh = np.where(ok, reach[np.clip(ti, 0, len(tools) - 1), 1], -1.0)
             lo = np.minimum(path.start, path.end)
             hi = np.maximum(path.start, path.end)
-            arc = np.isfinite(path.arc_centre).all(1)
+            arc: npt.NDArray[np.bool_] = np.asarray(np.isfinite(path.arc_centre).all(1))
             if np.any(arc):  # an arc's box: its centre ± its radius (loose, but only a prefilter)
                 rad = np.linalg.norm(path.start - np.where(arc[:, None], path.arc_centre, 0.0), axis=1)
-                lo = np.where(arc[:, None], path.arc_centre - rad[:, None] - np.abs(path.end - path.start), lo)
-                hi = np.where(arc[:, None], path.arc_centre + rad[:, None] + np.abs(path.end - path.start), hi)
+                span = rad[:, None] + np.abs(path.end - path.start)
+                lo = np.where(arc[:, None], path.arc_centre - span, lo)
+                hi = np.where(arc[:, None], path.arc_centre + span, hi)
             cand = np.flatnonzero(
                 (rr > 0)
-                & np.all(p[None, :2] >= lo[:, :2] - rr[:, None] - 1e-6, axis=1)
-                & np.all(p[None, :2] <= hi[:, :2] + rr[:, None] + 1e-6, axis=1)
+                & np.asarray(np.all(p[None, :2] >= lo[:, :2] - rr[:, None] - 1e-6, axis=1))
+                & np.asarray(np.all(p[None, :2] <= hi[:, :2] + rr[:, None] + 1e-6, axis=1))
                 & (p[2] >= lo[:, 2] - 1e-6)
                 & (p[2] <= hi[:, 2] + hh + 1e-6)
             )
@@ -176,11 +179,12 @@ def responsible_lines(paths: tuple[ToolPath, ...], points: F64) -> list[tuple[in
             rel = p[None, None, :] - pos
             r = np.hypot(rel[..., 0], rel[..., 1])
             margin = np.full(r.shape, -np.inf)
-            for k, seg in enumerate(cand):
-                shape = tools[int(ti[seg])]
+            for k, c in enumerate(cand):
+                shape = tools[int(ti[c])]
                 assert shape is not None
                 h = _profile_height(np.minimum(r[k], shape.radius), shape.profile_r, shape.profile_h)
-                margin[k] = np.minimum.reduce([rel[k, :, 2] - h, shape.radius - r[k], shape.flute_length - rel[k, :, 2]])
+                z = rel[k, :, 2]
+                margin[k] = np.minimum.reduce([z - h, shape.radius - r[k], shape.flute_length - z])
             m = margin.max(1)
             # ties (passes over the same spot): the later segment, which left the surface as it is
             k = int(np.flatnonzero(m >= m.max() - 1e-6)[-1])
@@ -201,7 +205,9 @@ class _Region:
     point: F64
 
 
-def _regions(diff: mf.Manifold, target: trimesh.Trimesh, tol: float, floor_z: float | None) -> tuple[list[_Region], int]:
+def _regions(
+    diff: mf.Manifold, target: trimesh.Trimesh, tol: float, floor_z: float | None
+) -> tuple[list[_Region], int]:
     """The regions of one difference solid deeper than `tol`, and how many regions it had in all."""
     mesh = diff.to_mesh()
     v = np.asarray(mesh.vert_properties, np.float64)[:, :3]
@@ -263,7 +269,9 @@ def compare_solids(
     ):
         regions, n = _regions(diff, target, tol, floor_z if kind is FindingKind.LEFTOVER else None)
         total += n
-        lines = responsible_lines(paths, np.array([r.point for r in regions])) if kind is FindingKind.GOUGE else []
+        lines = []
+        if kind is FindingKind.GOUGE and regions:
+            lines = responsible_lines(paths, np.array([r.point for r in regions]))
         for i, r in enumerate(regions):
             line, file = lines[i] if lines else (0, "")
             findings.append(_finding(kind, r, line, file))

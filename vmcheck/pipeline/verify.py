@@ -15,8 +15,9 @@ from typing import Literal
 
 import numpy as np
 
-from vmcheck.checks.deviation import compare
+from vmcheck.checks.deviation import DeviationResult, compare
 from vmcheck.checks.limits import overtravel_findings
+from vmcheck.checks.solid_deviation import SolidDeviationResult
 from vmcheck.checks.stock_checks import stock_findings
 from vmcheck.checks.target import load_target
 from vmcheck.errors import UsageError
@@ -25,8 +26,8 @@ from vmcheck.pipeline.exact_checks import exact_checks
 from vmcheck.pipeline.outputs import refuse_inputs_as_output
 from vmcheck.recording import read_recording
 from vmcheck.removal.base import Remover, ToolPath
-from vmcheck.removal.export import check_export_path
 from vmcheck.removal.exact import DEFAULT_CHORD_TOL_MM, DEFAULT_FACET_TOL_MM, ExactRemover
+from vmcheck.removal.export import check_export_path
 from vmcheck.removal.heightfield import HeightfieldRemover
 from vmcheck.removal.toolpath import toolpath_from_stream
 from vmcheck.report.json_report import write_json
@@ -138,7 +139,7 @@ def verify(
     findings: list[Finding] = list(overtravel_findings(stream, s.machine, block_text=block))
     path = toolpath_from_stream(stream, s)
     timings["toolpath_s"] = time.perf_counter() - t
-    deviation = None
+    deviation: DeviationResult | SolidDeviationResult | None = None
     checks = ["overtravel"]
     if s.stock is None:
         warnings.append("the setup has no [stock]: only the machine limits were checked")

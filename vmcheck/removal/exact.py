@@ -63,7 +63,9 @@ def stock_solid(stock: Shape) -> mf.Manifold:
     assert isinstance(stock, MeshShape)
     m = manifold_from_arrays(stock.mesh.vertices, stock.mesh.faces)
     if m.status() != mf.Error.NoError or m.is_empty():
-        raise UsageError(f"the stock mesh is not a closed manifold ({m.status().name}); the exact remover needs one")
+        raise UsageError(
+            f"the stock mesh is not a closed manifold ({m.status().name}); the exact remover needs one"
+        )
     return m
 
 

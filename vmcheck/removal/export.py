@@ -35,4 +35,4 @@ def write_solid(solid: mf.Manifold, path: Path) -> int:
     mesh = solid.to_mesh()
     tm = trimesh.Trimesh(mesh.vert_properties[:, :3], mesh.tri_verts, process=False)
     tm.export(path, file_type=kind)
-    return int(len(tm.faces))
+    return len(tm.faces)

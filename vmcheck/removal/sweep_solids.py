@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba  # type: ignore[import-untyped]  # numba ships no stubs
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -176,7 +176,7 @@ class Runs:
     tool: I64  # (R,)
 
 
-@numba.njit(cache=True)  # type: ignore[misc]
+@numba.njit(cache=True)
 def _merge(a: F64, b: F64, tool: I64, tol: float, max_run: int, contiguous: float, out: I64) -> int:
     """Greedy runs over contiguous pieces of one tool whose points stay within `tol` of the chord."""
     n = a.shape[0]

@@ -189,7 +189,7 @@ def cut_tiled(
     if keep.shape[0] < in_process_below:
         n_workers = 1
     pieces: list[mf.Manifold] = []
-    hulls = 0
+    built = 0
     if n_workers == 1:
         _init(job)
         results = [_cut_tile(t) for t in range(len(members))]
@@ -197,8 +197,8 @@ def cut_tiled(
         with mp.get_context("spawn").Pool(n_workers, initializer=_init, initargs=(job,)) as pool:
             results = list(pool.imap_unordered(_cut_tile, range(len(members))))
     for _, arr, h in sorted(results, key=lambda x: x[0]):
-        hulls += h
+        built += h
         if arr[1].shape[0]:
             pieces.append(manifold_from_arrays(*arr))
     out = mf.Manifold.batch_boolean(pieces, mf.OpType.Add) if pieces else mf.Manifold()
-    return out, TileStats(lo.shape[0], skipped, len(members), hulls, n_workers)
+    return out, TileStats(lo.shape[0], skipped, len(members), built, n_workers)

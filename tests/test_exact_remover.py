@@ -282,3 +282,23 @@ def test_verify_both_reports_the_undercut_and_exports_the_solid(tmp_path: Path) 
         verify(prog, setup=tmp_path / "setup.toml", remover="heightfield", export_stock=tmp_path / "x.stl")
     with pytest.raises(UsageError, match=r"\.stl or \.3mf"):
         verify(prog, setup=tmp_path / "setup.toml", remover="exact", export_stock=tmp_path / "x.obj")
+
+
+@pytest.mark.parametrize("program", ["pocket_gouge.mpf", "pocket_leftover.mpf"])
+def test_deviation_figures_of_the_two_engines_agree(program: str) -> None:
+    """Depths within the cross-check bound (both measure distance to the target surface); volumes within
+    the heightfield's cell discretisation (3 % here)."""
+    from vmcheck.pipeline.verify import verify
+
+    folder = Path(__file__).resolve().parents[1] / "reference_parts" / "pocket"
+    kw = {"setup": folder / "setup.toml", "target": folder / "target.stl", "resolution_mm": 0.1}
+    hf = verify(folder / program, remover="heightfield", **kw)  # type: ignore[arg-type]
+    ex = verify(folder / program, remover="exact", **kw)  # type: ignore[arg-type]
+    assert hf.deviation is not None and ex.deviation is not None
+    bound = disagreement_bound(FACET, CHORD)
+    for key in ("max_gouge_mm", "max_leftover_mm"):
+        assert abs(getattr(hf.deviation, key) - getattr(ex.deviation, key)) <= bound, key
+    for key in ("gouge_volume_mm3", "leftover_volume_mm3"):
+        a, b = getattr(hf.deviation, key), getattr(ex.deviation, key)
+        assert abs(a - b) <= 0.03 * max(a, b) + 1e-9, (key, a, b)
+    assert hf.verdict == ex.verdict == "fail"

@@ -206,7 +206,8 @@ def test_cross_check_finds_an_undercut_where_it_is() -> None:
     f = result.findings[0]
     assert f.kind is FindingKind.REMOVER_DISAGREEMENT and f.line == 10
     assert f.depth_mm == pytest.approx(10.0, abs=1e-3)
-    assert f.position is not None and 0.0 <= f.position[0] <= 23.0 and abs(f.position[1] - 30.0) <= 3.0
+    # the slot inside the block runs x 0 … 23, y 27 … 33: its centre
+    assert f.position is not None and abs(f.position[0] - 11.5) <= 1.0 and abs(f.position[1] - 30.0) <= 0.5
     # and the solid does keep the roof: a point above the slot is in it, one inside the slot is not
     mesh = solid_to_trimesh(ex.solid())
     assert mesh.contains([[10.0, 30.0, -2.0]]).all() and not mesh.contains([[10.0, 30.0, -7.5]]).any()
@@ -268,7 +269,7 @@ def test_verify_both_reports_the_undercut_and_exports_the_solid(tmp_path: Path) 
     assert FindingKind.REMOVER_DISAGREEMENT in kinds and FindingKind.SHANK_COLLISION in kinds
     dis = [f for f in result.findings if f.kind is FindingKind.REMOVER_DISAGREEMENT]
     assert len(dis) == 1 and dis[0].line == 8 and dis[0].depth_mm == pytest.approx(10.0, abs=1e-3)
-    assert dis[0].position is not None and abs(dis[0].position[1] - 20.0) <= 5.0
+    assert dis[0].position is not None and abs(dis[0].position[1] - 20.0) <= 0.5
     assert "remover_disagreement" in result.checks
     mesh = trimesh.load(out, force="mesh")
     # the Ø10 flutes, 5 high, from x = 0 to 20 (and the end's half disc), and the retract's bore at X20

@@ -103,7 +103,13 @@ def cross_check(
         ex = excess.ravel()
         for r in range(n):
             idx = order[starts[r] : ends[r]]
-            k = int(idx[np.argmax(ex[idx])])
+            # the largest difference; among cells within 1 µm of it (a flat undercut's whole slot), the
+            # one nearest the region's centre, which says where the region is
+            near = idx[ex[idx] >= ex[idx].max() - 1e-3]
+            jj, ii = np.divmod(near, top.shape[1])
+            cj, ci = np.divmod(idx, top.shape[1])
+            d2 = (jj - cj.mean()) ** 2 + (ii - ci.mean()) ** 2
+            k = int(near[np.argmin(d2)])
             j, i = divmod(k, top.shape[1])
             line = int(heightfield.line[j, i])
             fi = int(heightfield.file[j, i])

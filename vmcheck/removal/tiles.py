@@ -36,6 +36,8 @@ overheads (the tile's own stock, the seams) stay a small share."""
 
 _IN_PROCESS_BELOW = 1500  # sweeps: below this, starting worker processes costs more than it saves
 _MIN_TILE_MM = 1.0
+_TILE_PER_TOOL = 3.0  # a tile spans at least this many cutter diameters: a sweep then meets ~1.8 tiles,
+# not the ~3 of tiles the size of the tool (measured: 44,387 hulls for 14,807 sweeps at 12.5 mm, Ø10)
 
 
 def manifold_to_arrays(m: mf.Manifold) -> MeshArrays:
@@ -120,11 +122,11 @@ def _aabbs(runs: Runs, cutters: tuple[F64, ...]) -> tuple[F64, F64]:
     return lo + clo[runs.tool], hi + chi[runs.tool]
 
 
-def _plan(bounds: F64, lo: F64, hi: F64, per_tile: int) -> tuple[F64, tuple[I64, ...]]:
+def _plan(bounds: F64, lo: F64, hi: F64, per_tile: int, min_side: float) -> tuple[F64, tuple[I64, ...]]:
     """Tile boxes over the stock's XY (full stock height) and the runs meeting each, busiest first."""
     size = bounds[1] - bounds[0]
     n = max(lo.shape[0], 1)
-    side = max(math.sqrt(float(size[0] * size[1]) * per_tile / n), _MIN_TILE_MM)
+    side = max(math.sqrt(float(size[0] * size[1]) * per_tile / n), _MIN_TILE_MM, min_side)
     gx = max(1, math.ceil(float(size[0]) / side))
     gy = max(1, math.ceil(float(size[1]) / side))
     ex = np.linspace(bounds[0, 0], bounds[1, 0], gx + 1)
@@ -181,7 +183,8 @@ def cut_tiled(
         hulls = [_hull(job, int(r)) for r in keep]
         out = mf.Manifold.batch_boolean([stock, *hulls], mf.OpType.Subtract) if hulls else stock
         return out, TileStats(lo.shape[0], skipped, 1, len(hulls), 1)
-    boxes, members = _plan(bounds, lo[keep], hi[keep], per_tile)
+    width = max((float(np.ptp(c[:, :2], axis=0).max()) for c in cutters), default=0.0)
+    boxes, members = _plan(bounds, lo[keep], hi[keep], per_tile, _TILE_PER_TOOL * width)
     members = tuple(keep[m] for m in members)
     job = _Job(arrays, stock_is_box, boxes, members, runs.points, runs.offset, runs.count, runs.tool,
                cutters)

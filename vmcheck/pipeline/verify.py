@@ -15,9 +15,10 @@ from typing import Literal
 
 import numpy as np
 
-from vmcheck.checks.deviation import compare
+from vmcheck.checks.deviation import DeviationResult, compare
 from vmcheck.checks.limits import overtravel_findings
 from vmcheck.checks.measured_force import load_force_csv
+from vmcheck.checks.solid_deviation import SolidDeviationResult
 from vmcheck.checks.stock_checks import stock_findings
 from vmcheck.checks.target import load_target
 from vmcheck.collision import detect_collisions
@@ -25,10 +26,13 @@ from vmcheck.errors import UsageError
 from vmcheck.live.reconstruct import reconstruct
 from vmcheck.nc.program import run_program
 from vmcheck.pipeline.deflect import as_cut
+from vmcheck.pipeline.exact_checks import exact_checks
 from vmcheck.pipeline.outputs import refuse_inputs_as_output
 from vmcheck.pipeline.visuals import Visuals
 from vmcheck.recording import read_recording
-from vmcheck.removal.base import ToolPath
+from vmcheck.removal.base import Remover, ToolPath
+from vmcheck.removal.exact import DEFAULT_CHORD_TOL_MM, DEFAULT_FACET_TOL_MM, ExactRemover
+from vmcheck.removal.export import check_export_path
 from vmcheck.removal.heightfield import HeightfieldRemover
 from vmcheck.removal.toolpath import toolpath_from_stream
 from vmcheck.report.json_report import write_json
@@ -39,7 +43,7 @@ from vmcheck.types import AxisStream, Finding
 
 __all__ = ["DEFAULT_RESOLUTION_MM", "RemoverName", "verify"]
 
-RemoverName = Literal["heightfield"]
+RemoverName = Literal["heightfield", "exact", "both"]
 DEFAULT_RESOLUTION_MM = 0.1
 SETUP_ATTACHMENT = "setup.toml"
 
@@ -121,15 +125,27 @@ def verify(
     report_dir: Path | None = None,
     deflection: bool = False,
     forces: Path | None = None,
+    chord_tol_mm: float | None = None,
+    facet_tol_mm: float | None = None,
+    export_stock: Path | None = None,
 ) -> VerifyResult:
     """Verify a recording (`.mcap`) or an NC program against its setup and, when given, the target part.
 
-    `rerun` writes the run's Rerun recording (.rrd), `report_dir` the report directory (report.json,
-    junit.xml, summary.md and the PNG pictures): see `vmcheck.pipeline.visuals`. `deflection` also cuts
-    the path displaced by its cutting forces (see `vmcheck.pipeline.deflect`); `forces`, a dynamometer CSV,
-    replaces the force model (and implies `deflection`).
+    `remover`: "heightfield", "exact" (a manifold3d solid; `chord_tol_mm` for arcs, `facet_tol_mm` for
+    the polygonised cutters) or "both" (the exact deviation plus `remover_disagreement` findings where the
+    engines differ); `export_stock` writes the as-cut solid (exact and both only). `rerun` writes the
+    run's Rerun recording (.rrd), `report_dir` the report directory (report.json, junit.xml, summary.md and
+    the PNG pictures): see `vmcheck.pipeline.visuals`. `deflection` also cuts the path displaced by its
+    cutting forces (see `vmcheck.pipeline.deflect`); `forces`, a dynamometer CSV, replaces the force model
+    (and implies `deflection`).
     """
-    refuse_inputs_as_output([report_json, junit, rerun, report_dir], [input_path, setup, target, forces])
+    refuse_inputs_as_output(
+        [report_json, junit, rerun, report_dir, export_stock], [input_path, setup, target, forces]
+    )
+    if export_stock is not None and remover == "heightfield":
+        raise UsageError("--export-stock writes the exact solid: use it with --remover exact or both")
+    if export_stock is not None:
+        check_export_path(export_stock)
     timings: dict[str, float] = {}
     t = time.perf_counter()
     inp = _load(input_path, setup, ipo_s)
@@ -148,7 +164,8 @@ def verify(
     findings: list[Finding] = [*inp.findings, *overtravel_findings(stream, s.machine, block_text=block)]
     path = toolpath_from_stream(stream, s)
     timings["toolpath_s"] = time.perf_counter() - t
-    deviation = None
+    deviation: DeviationResult | SolidDeviationResult | None = None
+    pictured: DeviationResult | None = None  # per cell, for the timeline and the pictures
     mesh = None
     deflected = None
     checks = [*inp.checks, "overtravel"]
@@ -165,14 +182,50 @@ def verify(
             warnings.append("--deflection ignored: without a stock there is nothing to cut")
     else:
         t = time.perf_counter()
-        hf = HeightfieldRemover(s.stock, resolution_mm=resolution)
-        cut = visuals.cut(hf, path)
+        hf: Remover = (
+            HeightfieldRemover(s.stock, resolution_mm=resolution)
+            if remover == "heightfield"
+            else ExactRemover(
+                s.stock,
+                resolution_mm=resolution,
+                chord_tol_mm=chord_tol_mm or DEFAULT_CHORD_TOL_MM,
+                facet_tol_mm=facet_tol_mm or DEFAULT_FACET_TOL_MM,
+            )
+        )
+        # the timeline's stock snapshots slice the heightfield's cut; the exact solid is built once
+        cut = visuals.cut(hf, path) if isinstance(hf, HeightfieldRemover) else hf.cut(path)
         timings["remove_s"] = time.perf_counter() - t
         findings += stock_findings(
             path, cut, contact_tolerance_mm=thresholds.contact_tolerance_mm, block_text=block
         )
         checks += ["rapid_in_material", "spindle_off_cut", "shank_collision", "holder_collision"]
-        if target is not None:
+        if isinstance(hf, ExactRemover):
+            if target is not None:
+                mesh, target_warnings = load_target(target)
+                warnings += target_warnings
+            outcome = exact_checks(
+                hf,
+                target=mesh,
+                gouge_tol_mm=gouge_tol,
+                leftover_tol_mm=leftover_tol,
+                cross=remover == "both",
+                export_stock=export_stock,
+                files=stream.files,
+            )
+            deviation = outcome.deviation
+            findings += [_timed(f, path, block) for f in outcome.findings]
+            checks += outcome.checks
+            warnings += outcome.warnings
+            timings.update(outcome.timings_s)
+            if mesh is not None and (rerun is not None or report_dir is not None):
+                # the pictures and the timeline show the solid sampled on the cells, against the target
+                visuals.target = mesh
+                visuals.remover = hf.heightfield
+                pictured = compare(
+                    hf.stock_grid(), mesh, gouge_tol_mm=gouge_tol, leftover_tol_mm=leftover_tol,
+                    files=stream.files,
+                )
+        elif target is not None:
             t = time.perf_counter()
             mesh, target_warnings = load_target(target)
             visuals.target = mesh
@@ -187,18 +240,21 @@ def verify(
             findings += [_timed(f, path, block) for f in deviation.findings]
             checks += ["gouge", "leftover"]
             timings["deviation_s"] = time.perf_counter() - t
+            pictured = deviation
         if deflection or forces is not None:
             t = time.perf_counter()
+            nominal = hf.stock_grid(copy=False) if isinstance(hf, HeightfieldRemover) else hf.stock_grid()
             deflected = as_cut(
-                path, s, hf.stock_grid(copy=False), resolution_mm=resolution, mesh=mesh,
-                nominal_deviation=deviation, gouge_tol_mm=gouge_tol, leftover_tol_mm=leftover_tol,
+                path, s, nominal, resolution_mm=resolution, mesh=mesh,
+                nominal_deviation=deviation if isinstance(deviation, DeviationResult) else None,
+                gouge_tol_mm=gouge_tol, leftover_tol_mm=leftover_tol,
                 measured=load_force_csv(forces) if forces is not None else None,
             )
             findings += [_timed(f, path, block) for f in deflected.findings]
             checks += ["deflection"] if mesh is not None else []
             timings["deflection_s"] = time.perf_counter() - t
     if rerun is not None:
-        timings["timeline_s"] = visuals.write_rerun(path, findings, deviation, gouge_tol, leftover_tol)
+        timings["timeline_s"] = visuals.write_rerun(path, findings, pictured, gouge_tol, leftover_tol)
     result = VerifyResult.build(
         input=str(input_path),
         remover=remover,
@@ -220,5 +276,5 @@ def verify(
     if junit is not None:
         write_junit(result, junit)
     if report_dir is not None:
-        visuals.write_report_dir(report_dir, result, stream, deviation, gouge_tol, leftover_tol)
+        visuals.write_report_dir(report_dir, result, stream, pictured, gouge_tol, leftover_tol)
     return result

@@ -303,3 +303,24 @@ def test_deviation_figures_of_the_two_engines_agree(program: str) -> None:
         a, b = getattr(hf.deviation, key), getattr(ex.deviation, key)
         assert abs(a - b) <= 0.03 * max(a, b) + 1e-9, (key, a, b)
     assert hf.verdict == ex.verdict == "fail"
+
+
+def test_exact_run_writes_the_timeline_and_the_pictures(tmp_path: Path) -> None:
+    """The timeline and the report directory of an exact run show the solid sampled on the cells."""
+    import json
+
+    from vmcheck.pipeline.verify import verify
+
+    folder = Path(__file__).resolve().parents[1] / "reference_parts" / "pocket"
+    rrd, out = tmp_path / "gouge.rrd", tmp_path / "report"
+    result = verify(
+        folder / "pocket_gouge.mpf", setup=folder / "setup.toml", target=folder / "target.stl",
+        remover="exact", rerun=rrd, report_dir=out,
+    )
+    assert result.remover == "exact" and result.verdict == "fail"
+    assert rrd.stat().st_size > 100_000
+    assert (out / "deviation.png").stat().st_size > 20_000
+    report = json.loads((out / "report.json").read_text())
+    assert report["remover"] == "exact"
+    gouge = next(f for f in report["findings"] if f["kind"] == "gouge")
+    assert f"| gouge | error | {gouge.get('file', '')}:{gouge['line']} |" in (out / "summary.md").read_text()

@@ -591,3 +591,21 @@ def test_blueprint_accumulates_the_path_and_the_markers(gouge_run: tuple[Path, P
     assert overridden == want
     views = {p.split("/")[2] for p in paths if p.startswith("/view/") and "/overrides/" in p}
     assert len(views) == 2  # the part and the machine views
+
+
+def test_deflection_run_plots_force_and_displacement(tmp_path: Path) -> None:
+    """verify --deflection --rerun: |F| and the tool, machine and total displacement per segment."""
+    from vmcheck.pipeline.verify import verify
+
+    part = Path(__file__).resolve().parents[1] / "reference_parts" / "pocket"
+    rrd = tmp_path / "deflection.rrd"
+    result = verify(part / "pocket.mpf", setup=part / "setup.toml", deflection=True, rerun=rrd)
+    assert result.deflection is not None
+    ch = _chunks(rrd)
+    force = np.array(_column(ch["/plots/force"], "Scalars:scalars", static=False), dtype=object)
+    disp = _column(ch["/plots/deflection"], "Scalars:scalars", static=False)
+    assert len(force) == len(disp) > 20  # one row per tool path segment (44 merged moves)
+    peak_n = max(max(v) for v in force)
+    assert peak_n == pytest.approx(result.deflection["max_force_n"], rel=1e-6)
+    assert all(len(v) == 3 and v[2] == pytest.approx(v[0] + v[1]) for v in disp)
+    assert max(v[0] for v in disp) == pytest.approx(result.deflection["max_tool_um"], rel=1e-6)

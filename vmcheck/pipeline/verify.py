@@ -40,6 +40,7 @@ from vmcheck.report.junit import write_junit
 from vmcheck.report.model import VerifyResult
 from vmcheck.setup import Setup, load_setup, load_setup_from
 from vmcheck.types import AxisStream, Finding
+from vmcheck.viz.forces import ForcePlot
 
 __all__ = ["DEFAULT_RESOLUTION_MM", "RemoverName", "verify"]
 
@@ -156,7 +157,7 @@ def verify(
     leftover_tol = tolerance_mm if tolerance_mm is not None else thresholds.leftover_tolerance_mm
     resolution = resolution_mm or DEFAULT_RESOLUTION_MM
     stream = inp.stream
-    visuals = Visuals(rerun=rerun, stream=stream, setup=s)
+    visuals = Visuals(rerun=rerun, stream=stream, setup=s, forces=deflection or forces is not None)
     block = _block_text(inp.texts, stream.files)
     warnings = list(inp.warnings)
 
@@ -254,7 +255,8 @@ def verify(
             checks += ["deflection"] if mesh is not None else []
             timings["deflection_s"] = time.perf_counter() - t
     if rerun is not None:
-        timings["timeline_s"] = visuals.write_rerun(path, findings, pictured, gouge_tol, leftover_tol)
+        plot = ForcePlot.of(path, deflected.deflection) if deflected is not None else None
+        timings["timeline_s"] = visuals.write_rerun(path, findings, pictured, gouge_tol, leftover_tol, plot)
     result = VerifyResult.build(
         input=str(input_path),
         remover=remover,

@@ -25,6 +25,7 @@ from vmcheck.report.model import VerifyResult
 from vmcheck.setup import Setup
 from vmcheck.types import AxisStream, Finding
 from vmcheck.viz.background import BackgroundTimeline
+from vmcheck.viz.forces import ForcePlot
 from vmcheck.viz.stock import StockSnapshot, cut_with_snapshots
 
 __all__ = ["REPORT_FILES", "Visuals"]
@@ -55,6 +56,7 @@ class Visuals:
     snapshots: list[StockSnapshot] = field(default_factory=list)
     remover: HeightfieldRemover | None = None
     seconds: dict[str, float] = field(default_factory=dict)
+    forces: bool = False  # verify --deflection: the recording gets force and displacement plots
     _timeline: BackgroundTimeline | None = None
     _motion_sent: bool = False
 
@@ -67,7 +69,7 @@ class Visuals:
             raise UsageError(f"--rerun {out}: a Rerun recording is written as a .rrd file")
         _make_folder(out.parent, f"--rerun {out}")
         self._timeline = BackgroundTimeline()
-        self._timeline.start(out, self.setup, self.stream)
+        self._timeline.start(out, self.setup, self.stream, forces=self.forces)
         self._motion_sent = False
 
     def cut(self, remover: HeightfieldRemover, path: ToolPath) -> CutReport:
@@ -91,6 +93,7 @@ class Visuals:
         deviation: DeviationResult | None,
         gouge_tol_mm: float,
         leftover_tol_mm: float,
+        forces: ForcePlot | None = None,
     ) -> float:
         """Finish the Rerun recording (started by `cut`, or here for a run without stock); returns the
         seconds verify waited for the writer (the snapshots and the start are part of the cut's time)."""
@@ -105,6 +108,7 @@ class Visuals:
             target=self.target,
             gouge_tol_mm=gouge_tol_mm,
             leftover_tol_mm=leftover_tol_mm,
+            forces=forces,
         )
         self._timeline = None
         return time.perf_counter() - t

@@ -39,14 +39,14 @@ class TimelineWriteError(VmcheckError):
     """Writing the Rerun recording failed (an unwritable path, a full disk)."""
 
 
-def _child(conn: Connection, out: Path, setup: Setup, stream: AxisStream) -> None:
+def _child(conn: Connection, out: Path, setup: Setup, stream: AxisStream, forces: bool) -> None:
     try:
         # rerun's own log lines (a warning when a failed file sink drops its data) would break the CLI's
         # one-line errors: the child's failures go back through the pipe instead
         os.environ.setdefault("RUST_LOG", "off")
         from vmcheck.viz.writer import TimelineWriter
 
-        writer = TimelineWriter(out, setup)
+        writer = TimelineWriter(out, setup, forces=forces)
         motion: dict[str, Any] = conn.recv()
         writer.motion(stream, motion["path"], motion["snapshots"])
         end: dict[str, Any] = conn.recv()
@@ -71,20 +71,21 @@ class BackgroundTimeline:
         self._inline: Any = None  # a TimelineWriter when running in-process
         self._stream: AxisStream | None = None
 
-    def start(self, out: Path, setup: Setup, stream: AxisStream) -> None:
-        """Begin the recording: in a child when `fork` is available, else right here."""
+    def start(self, out: Path, setup: Setup, stream: AxisStream, *, forces: bool = False) -> None:
+        """Begin the recording: in a child when `fork` is available, else right here; `forces`: the
+        layout gets the force plots (verify --deflection)."""
         self._stream = stream
         if "fork" in mp.get_all_start_methods():
             ctx = mp.get_context("fork")
             parent, child = ctx.Pipe()
-            proc = ctx.Process(target=_child, args=(child, out, setup, stream), daemon=True)
+            proc = ctx.Process(target=_child, args=(child, out, setup, stream, forces), daemon=True)
             proc.start()
             child.close()
             self._conn, self._proc = parent, proc
             return
         from vmcheck.viz.writer import TimelineWriter
 
-        self._inline = TimelineWriter(out, setup)
+        self._inline = TimelineWriter(out, setup, forces=forces)
 
     def _send(self, message: dict[str, Any]) -> None:
         assert self._conn is not None, "start() first"
@@ -124,6 +125,7 @@ class BackgroundTimeline:
         target: trimesh.Trimesh | None,
         gouge_tol_mm: float,
         leftover_tol_mm: float,
+        forces: Any = None,
     ) -> Any:
         """Send the end of the run, wait until the file is written; returns the `TimelineStats`.
 
@@ -136,6 +138,7 @@ class BackgroundTimeline:
             "deviation": deviation,
             "gouge_tol_mm": gouge_tol_mm,
             "leftover_tol_mm": leftover_tol_mm,
+            "forces": forces,
         }
         if self._inline is not None:
             return self._inline.result(target=target, **end)

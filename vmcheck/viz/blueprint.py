@@ -16,9 +16,12 @@ import rerun.blueprint as rrb
 
 from vmcheck.viz.findings import FINDINGS_LOG
 
-__all__ = ["timeline_blueprint"]
+__all__ = ["DEFLECTION_PLOT", "FORCE_PLOT", "timeline_blueprint"]
 
 F64 = npt.NDArray[np.float64]
+
+FORCE_PLOT = "plots/force"
+DEFLECTION_PLOT = "plots/deflection"
 
 
 def _up_to_cursor() -> rrb.VisibleTimeRanges:
@@ -33,7 +36,7 @@ def _up_to_cursor() -> rrb.VisibleTimeRanges:
 
 
 def timeline_blueprint(
-    wcs: str, tool: str, accumulate: list[str], part_bounds_mm: F64 | None
+    wcs: str, tool: str, accumulate: list[str], part_bounds_mm: F64 | None, *, forces: bool = False
 ) -> rrb.Blueprint:
     """The layout; `tool` is the tool frame entity (shown in the part view too), `accumulate` the entities
     drawn with everything up to the cursor.
@@ -58,12 +61,20 @@ def timeline_blueprint(
         name="part", origin=wcs, contents=["$origin/**", f"{tool}/**"], overrides=overrides, eye_controls=eye
     )
     machine = rrb.Spatial3DView(name="machine", origin="world", overrides=overrides)
-    plots = rrb.Vertical(
+    views: list[rrb.View] = [
         rrb.TimeSeriesView(name="axis positions (MCS)", origin="plots/axes"),
         rrb.TimeSeriesView(name="feed (mm/min)", origin="plots/feed"),
         rrb.TimeSeriesView(name="spindle (rpm)", origin="plots/spindle"),
-        rrb.TextLogView(name="findings", origin=FINDINGS_LOG),
-        row_shares=[3, 2, 2, 3],
+    ]
+    shares = [3, 2, 2]
+    if forces:  # verify --deflection: the cutting force and the tool centre point's displacement
+        views += [
+            rrb.TimeSeriesView(name="cutting force (N)", origin=FORCE_PLOT),
+            rrb.TimeSeriesView(name="displacement (µm)", origin=DEFLECTION_PLOT),
+        ]
+        shares += [2, 2]
+    plots = rrb.Vertical(
+        *views, rrb.TextLogView(name="findings", origin=FINDINGS_LOG), row_shares=[*shares, 3]
     )
     return rrb.Blueprint(
         rrb.Horizontal(rrb.Tabs(part, machine), plots, column_shares=[3, 2]),

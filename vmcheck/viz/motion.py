@@ -23,7 +23,9 @@ from vmcheck.machine import JointKind, MachineModel, rotation_matrices
 from vmcheck.removal.base import ToolPath
 from vmcheck.setup import Setup
 from vmcheck.types import NO_TOOL, AxisStream, MotionMode
+from vmcheck.viz.blueprint import DEFLECTION_PLOT, FORCE_PLOT
 from vmcheck.viz.colours import MOTION_RGB
+from vmcheck.viz.forces import ForcePlot
 from vmcheck.viz.scene import SceneTree, tool_mesh
 
 __all__ = [
@@ -33,6 +35,7 @@ __all__ = [
     "PIECE_S",
     "display_samples",
     "joint_poses",
+    "log_forces",
     "log_joints",
     "log_path",
     "log_plots",
@@ -194,6 +197,22 @@ def log_plots(rec: rr.RecordingStream, stream: AxisStream, idx: I64) -> int:
             columns=rr.Scalars.columns(scalars=values[keep]),
         )
     return na + 2
+
+
+def log_forces(rec: rr.RecordingStream, forces: ForcePlot) -> int:
+    """The cutting force (N) and the displacements (µm: tool, machine, total) per tool path segment, at
+    each segment's start; returns the number of series."""
+    cols = time_columns(forces.t_s, forces.line)
+    rec.log(FORCE_PLOT, rr.SeriesLines(names="|F| (N)"), static=True)
+    rec.send_columns(FORCE_PLOT, indexes=cols, columns=rr.Scalars.columns(scalars=forces.force_n))
+    um = np.column_stack([forces.tool_um, forces.machine_um, forces.tool_um + forces.machine_um])
+    rec.log(DEFLECTION_PLOT, rr.SeriesLines(names=["tool", "machine", "total"]), static=True)
+    rec.send_columns(
+        DEFLECTION_PLOT,
+        indexes=cols,
+        columns=rr.Scalars.columns(scalars=um.reshape(-1)).partition(np.full(um.shape[0], 3)),
+    )
+    return 4
 
 
 def _arc_points(path: ToolPath, k: I64, counts: I64) -> F64:

@@ -22,9 +22,11 @@ from vmcheck.setup import Setup
 from vmcheck.types import AxisStream, Finding
 from vmcheck.viz.blueprint import timeline_blueprint
 from vmcheck.viz.findings import log_findings
+from vmcheck.viz.forces import ForcePlot
 from vmcheck.viz.motion import (
     PATH_ENTITIES,
     display_samples,
+    log_forces,
     log_joints,
     log_path,
     log_plots,
@@ -64,7 +66,9 @@ class TimelineWriter:
         recording_id: fixed id for reproducible files; default: derived from the output name.
     """
 
-    def __init__(self, out: Path, setup: Setup, *, recording_id: str | None = None) -> None:
+    def __init__(
+        self, out: Path, setup: Setup, *, recording_id: str | None = None, forces: bool = False
+    ) -> None:
         self._t0 = time.perf_counter()
         self.out = Path(out)
         self.setup = setup
@@ -78,7 +82,8 @@ class TimelineWriter:
         tool = f"{paths[setup.machine.tool_mount.body]}/tool_mount/tool"
         # overrides name single entities (no globs in 0.41): every path entity, and the markers
         accumulate = [f"{wcs}/path/{m}" for m in dict.fromkeys(PATH_ENTITIES.values())] + [f"{wcs}/findings"]
-        rec.save(self.out, default_blueprint=timeline_blueprint(wcs, tool, accumulate, bounds))
+        blueprint = timeline_blueprint(wcs, tool, accumulate, bounds, forces=forces)
+        rec.save(self.out, default_blueprint=blueprint)
         rec.set_log_time_enabled(False)
         self.rec = rec
         self.tree = log_scene(rec, setup)
@@ -113,9 +118,11 @@ class TimelineWriter:
         target: trimesh.Trimesh | None = None,
         gouge_tol_mm: float = 0.05,
         leftover_tol_mm: float = 0.05,
+        forces: ForcePlot | None = None,
     ) -> TimelineStats:
         """The final part (coloured by `deviation`, the (ny, nx) signed deviation of `final_grid` from the
-        target), the target overlay, the findings; then flush and close the file."""
+        target), the target overlay, the findings, the force plots of `verify --deflection`; then flush
+        and close the file."""
         stream, path = self._stream, self._path
         assert stream is not None and path is not None, "motion() first"
         rec, tree = self.rec, self.tree
@@ -133,6 +140,8 @@ class TimelineWriter:
                 line=int(stream.line[-1]) if len(stream) else 0,
             )
         markers = log_findings(rec, findings, path, tree.wcs)
+        if forces is not None:
+            log_forces(rec, forces)
         rec.flush()
         rec.disconnect()
         return TimelineStats(

@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from vmcheck.removal.base import CutReport, Remover, StockGrid, ToolPath
 from vmcheck.removal.heightfield import HeightfieldRemover
@@ -80,12 +81,30 @@ def _pool_factor(shape: tuple[int, int], cells: int) -> int:
     return max(1, int(np.ceil(max(shape) / cells)))
 
 
+@njit(cache=True)
+def _pool_minmax(x, f, sign, out):  # type: ignore[no-untyped-def]
+    """out = min (sign 1) or max (sign −1) of each f × f block of x, NaN ignored (NaN: all NaN)."""
+    ny, nx = x.shape
+    out[:, :] = np.nan
+    for j in range(ny):
+        for i in range(nx):
+            v = x[j, i]
+            if v == v:
+                o = out[j // f, i // f]
+                if o != o or sign * v < sign * o:
+                    out[j // f, i // f] = v
+
+
 def pool_extreme(a: npt.ArrayLike, f: int, how: str) -> F32:
     """(ceil(ny/f), ceil(nx/f)) pooled copy of a 2-D array: "min", "max", or "abs" (the value of largest
     magnitude, sign kept); NaN cells are ignored, all-NaN blocks stay NaN."""
     x = np.asarray(a, dtype=np.float32)
     if f == 1:
         return x.copy()
+    if how in ("min", "max"):  # a snapshot per slice of the cut: one pass, compiled
+        out = np.empty((-(-x.shape[0] // f), -(-x.shape[1] // f)), np.float32)
+        _pool_minmax(np.ascontiguousarray(x), f, 1.0 if how == "min" else -1.0, out)
+        return out
     ny, nx = x.shape
     py, px = -ny % f, -nx % f
     if py or px:

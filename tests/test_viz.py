@@ -609,3 +609,23 @@ def test_deflection_run_plots_force_and_displacement(tmp_path: Path) -> None:
     assert peak_n == pytest.approx(result.deflection["max_force_n"], rel=1e-6)
     assert all(len(v) == 3 and v[2] == pytest.approx(v[0] + v[1]) for v in disp)
     assert max(v[0] for v in disp) == pytest.approx(result.deflection["max_tool_um"], rel=1e-6)
+
+
+def test_verify_with_rerun_never_imports_rerun_in_the_parent(tmp_path: Path) -> None:
+    """The writer's answer unpickles without rerun: importing it in verify's process would cost a third of
+    a second and make the next fork unsafe (a stats class in the writer module once did both)."""
+    import subprocess
+    import sys
+
+    part = Path(__file__).resolve().parents[1] / "reference_parts" / "plate"
+    code = (
+        "import sys; from pathlib import Path; from vmcheck.pipeline.verify import verify; "
+        f"verify(Path({str(part / 'plate.mpf')!r}), setup=Path({str(part / 'setup.toml')!r}), "
+        f"rerun=Path({str(tmp_path / 'p.rrd')!r})); "
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rerun', 'matplotlib')))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
+    )
+    assert out.stdout.strip().splitlines()[-1] == "[]", out.stdout
+    assert (tmp_path / "p.rrd").stat().st_size > 100_000

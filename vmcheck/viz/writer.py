@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -35,25 +34,12 @@ from vmcheck.viz.motion import (
 )
 from vmcheck.viz.part import log_final_part, log_snapshots
 from vmcheck.viz.scene import body_paths, log_scene, log_target
+from vmcheck.viz.stats import TimelineStats
 from vmcheck.viz.stock import DisplayGrid, StockSnapshot
 
 __all__ = ["APPLICATION_ID", "TimelineStats", "TimelineWriter", "write_timeline"]
 
 APPLICATION_ID = "vmcheck"
-
-
-@dataclass(frozen=True)
-class TimelineStats:
-    """What went into a recording, for the benchmark and the terminal."""
-
-    path: Path
-    bytes: int
-    seconds: float  # wall time of logging and writing
-    display_samples: int
-    path_strips: dict[str, int]
-    snapshots: int
-    markers: int
-    tool_changes: int
 
 
 class TimelineWriter:

@@ -127,6 +127,7 @@ class ExactRemover:
         self._stock_solid = stock_solid(stock)
         self._pieces: list[tuple[Pieces, tuple[F64, ...]]] = []
         self._solid: mf.Manifold | None = None
+        self._grid: StockGrid | None = None  # the solid sampled on the cells, built with the solid
         self._paths: list[ToolPath] = []
         self.stats = ExactStats()
 
@@ -145,6 +146,7 @@ class ExactRemover:
             self._pieces.append((linear_pieces(path, self.chord_tol_mm), cutters))
             self._paths.append(path)
             self._solid = None
+            self._grid = None
         return report
 
     def solid(self) -> mf.Manifold:
@@ -178,11 +180,15 @@ class ExactRemover:
         """The solid sampled on the companion heightfield's cells: top = first surface from above.
 
         `line`/`file` are the heightfield's (the line that last lowered the cell); `floor` the stock's.
+        Sampled once per solid (the pictures, the cross-check and the deflection read it).
         """
+        if self._grid is not None:
+            return self._grid
         hf = self.heightfield.stock_grid()
         top = sample_top(solid_to_trimesh(self.solid()), hf)
         top = np.where(np.isfinite(hf.top), np.where(np.isfinite(top), top, hf.floor), np.nan)
-        return StockGrid(hf.x0, hf.y0, hf.cell_mm, top.astype(np.float32), hf.floor, hf.line, hf.file)
+        self._grid = StockGrid(hf.x0, hf.y0, hf.cell_mm, top.astype(np.float32), hf.floor, hf.line, hf.file)
+        return self._grid
 
 
 def sample_top(mesh: trimesh.Trimesh, grid: StockGrid) -> npt.NDArray[np.float32]:
